@@ -1,0 +1,195 @@
+"""The skid-steer velocity-tracking task as a brax `Env` over MuJoCo MJX (SPEC §2–§3)."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from brax import math as bmath
+from brax.envs.base import Env, State
+from mujoco import mjx
+
+from envs.expert import expert_torques
+from envs.model import mj_model
+from envs.params import RobotParams, TaskParams
+
+ENV_NAME = "skid_steer"
+OBS_FIELDS = ("v_cmd", "omega_cmd", "e_v", "e_omega", "a_v", "a_omega")
+"""Observation layout (SPEC §3)."""
+
+
+def action_to_torques(action: jax.Array, robot: RobotParams) -> jax.Array:
+    """Brax-convention action in [-1, 1]^d (d = 1, 2, 4) to clipped wheel torques [fl, rl, fr, rr]."""
+    dim = action.shape[-1]
+    if dim == 1:
+        per_wheel = jnp.repeat(action, 4, axis=-1)
+    elif dim == 2:
+        per_wheel = jnp.repeat(action, 2, axis=-1)
+    elif dim == 4:
+        per_wheel = action
+    else:
+        raise ValueError(f"action has {dim} dimensions; the robot takes 1, 2 or 4")
+    span = robot.torque_max - robot.torque_min
+    torques = robot.torque_min + (per_wheel + 1.0) * 0.5 * span
+    return jnp.clip(torques, robot.torque_min, robot.torque_max)
+
+
+def torques_to_action(torques: jax.Array, robot: RobotParams, action_dim: int) -> jax.Array:
+    """Wheel torques [fl, rl, fr, rr] to the brax action of `action_dim` that applies them.
+
+    2D takes each side's mean and 1D the mean of all four, so exactly representable torque
+    vectors (equal per side, or all equal) map back exactly.
+    """
+    if action_dim == 1:
+        reduced = jnp.mean(torques, axis=-1, keepdims=True)
+    elif action_dim == 2:
+        reduced = jnp.stack([torques[..., :2].mean(-1), torques[..., 2:].mean(-1)], axis=-1)
+    elif action_dim == 4:
+        reduced = torques
+    else:
+        raise ValueError(f"action_dim must be 1, 2 or 4, got {action_dim}")
+    span = robot.torque_max - robot.torque_min
+    return jnp.clip(2.0 * (reduced - robot.torque_min) / span - 1.0, -1.0, 1.0)
+
+
+def chassis_motion(data: mjx.Data) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """Forward speed in the heading frame, yaw rate, and the z component of the chassis up-axis."""
+    quat = data.qpos[3:7]
+    forward = bmath.rotate(jnp.array([1.0, 0.0, 0.0]), quat)[:2]
+    heading = forward / jnp.maximum(jnp.linalg.norm(forward), 1e-6)
+    speed = jnp.dot(data.qvel[:2], heading)
+    # A free joint's angular velocity is in the body frame; rotate it to the world to get yaw.
+    yaw_rate = bmath.rotate(data.qvel[3:6], quat)[2]
+    up_z = bmath.rotate(jnp.array([0.0, 0.0, 1.0]), quat)[2]
+    return speed, yaw_rate, up_z
+
+
+def reward_terms(
+    e_v: jax.Array, e_omega: jax.Array, a_v: jax.Array, a_omega: jax.Array,
+    torques: jax.Array, task: TaskParams,
+) -> dict[str, jax.Array]:
+    """The four terms of r_env (SPEC §3); their sum is the environment reward."""
+    inside = (jnp.abs(e_v) < task.eps_v) & (jnp.abs(e_omega) < task.eps_omega)
+    return {
+        "reward_track": -task.w_track * (e_v**2 + task.k_omega * e_omega**2),
+        "reward_acc": -task.w_acc * (a_v**2 + a_omega**2),
+        "reward_torque": -task.w_torque * jnp.sum(torques**2, axis=-1),
+        "reward_bonus": task.bonus * inside.astype(jnp.float32),
+    }
+
+
+class SkidSteerEnv(Env):
+    """Track a commanded (v, omega) with wheel torques; one control step = `substeps` MJX steps."""
+
+    def __init__(self, robot: RobotParams | None = None, task: TaskParams | None = None, **kw):
+        # brax.envs.get_environment passes keyword overrides; route them to the right dataclass.
+        robot = robot or RobotParams()
+        task = task or TaskParams()
+        robot_keys = {k: v for k, v in kw.items() if k in RobotParams.__dataclass_fields__}
+        task_keys = {k: v for k, v in kw.items() if k in TaskParams.__dataclass_fields__}
+        unknown = set(kw) - set(robot_keys) - set(task_keys)
+        if unknown:
+            raise TypeError(f"unknown SkidSteerEnv parameters {sorted(unknown)}")
+        self.robot = RobotParams(**{**robot.__dict__, **robot_keys})
+        self.task = TaskParams(**{**task.__dict__, **task_keys})
+        self.mj_model = mj_model(self.robot)
+        self.sys = mjx.put_model(self.mj_model)
+        self._init_data = mjx.make_data(self.mj_model)
+
+    @property
+    def observation_size(self) -> int:
+        return len(OBS_FIELDS)
+
+    @property
+    def action_size(self) -> int:
+        return self.task.action_dim
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    @property
+    def dt(self) -> float:
+        """Seconds per control step."""
+        return self.robot.control_dt
+
+    def sample_command(self, rng: jax.Array) -> jax.Array:
+        """(v_cmd, omega_cmd) uniform over the task's speed range, omega fixed."""
+        v = jax.random.uniform(rng, (), minval=self.task.v_cmd_low, maxval=self.task.v_cmd_high)
+        return jnp.stack([v, jnp.asarray(self.task.omega_cmd, jnp.float32)])
+
+    def reset(self, rng: jax.Array) -> State:
+        """Brax reset: from rest at a random heading with a command sampled from the task range."""
+        rng, key = jax.random.split(rng)
+        return self.reset_to(rng, self.sample_command(key))
+
+    def reset_to(self, rng: jax.Array, command: jax.Array) -> State:
+        """Reset from rest at a random heading with the given (v_cmd, omega_cmd)."""
+        heading_key, rng = jax.random.split(rng)
+        heading = jax.random.uniform(heading_key, (), minval=-jnp.pi, maxval=jnp.pi)
+        quat = jnp.array([jnp.cos(heading / 2), 0.0, 0.0, jnp.sin(heading / 2)])
+        qpos = self._init_data.qpos.at[3:7].set(quat)
+        data = self._init_data.replace(qpos=qpos)
+        command = jnp.asarray(command, jnp.float32)
+        zero = jnp.zeros(())
+        metrics = {k: zero for k in self._metric_names()}
+        info = {
+            "command": command,
+            "speed": zero,
+            "yaw_rate": zero,
+            "torques": jnp.zeros(4),
+            "steps": jnp.zeros((), jnp.int32),
+            "truncation": zero,
+            "rng": rng,
+        }
+        obs = jnp.stack([command[0], command[1], command[0], command[1], zero, zero])
+        return State(data, obs, zero, zero, metrics, info)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        """Hold the action's torques for all substeps, then observe, reward and check the end."""
+        torques = action_to_torques(action, self.robot)
+        data0 = state.pipeline_state.replace(ctrl=torques)
+
+        def substep(data, _):
+            return mjx.step(self.sys, data), None
+
+        data, _ = jax.lax.scan(substep, data0, None, length=self.robot.substeps)
+        speed, yaw_rate, up_z = chassis_motion(data)
+        info = state.info
+        dt = self.robot.control_dt
+        command = info["command"]
+        a_v = (speed - info["speed"]) / dt
+        a_omega = (yaw_rate - info["yaw_rate"]) / dt
+        e_v = command[0] - speed
+        e_omega = command[1] - yaw_rate
+        terms = reward_terms(e_v, e_omega, a_v, a_omega, torques, self.task)
+        reward = sum(terms.values())
+
+        rng, kv, kw = jax.random.split(info["rng"], 3)
+        seen_speed = speed + self.task.obs_noise_v * jax.random.normal(kv)
+        seen_yaw = yaw_rate + self.task.obs_noise_omega * jax.random.normal(kw)
+        obs = jnp.stack([
+            command[0], command[1], command[0] - seen_speed, command[1] - seen_yaw,
+            (seen_speed - info["speed"]) / dt, (seen_yaw - info["yaw_rate"]) / dt,
+        ])
+
+        steps = info["steps"] + 1
+        xy = data.qpos[:2]
+        terminated = (up_z < self.robot.flip_cos) | jnp.any(jnp.abs(xy) > self.robot.arena_half_size)
+        truncated = (steps >= self.robot.episode_steps) & ~terminated
+        done = (terminated | truncated).astype(jnp.float32)
+        metrics = {**terms, "speed": speed, "yaw_rate": yaw_rate, "abs_e_v": jnp.abs(e_v),
+                   "terminated": terminated.astype(jnp.float32)}
+        info = {**info, "speed": speed, "yaw_rate": yaw_rate, "torques": torques, "steps": steps,
+                "truncation": truncated.astype(jnp.float32), "rng": rng}
+        return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done,
+                             metrics=metrics, info=info)
+
+    @staticmethod
+    def _metric_names() -> tuple[str, ...]:
+        return ("reward_track", "reward_acc", "reward_torque", "reward_bonus", "speed",
+                "yaw_rate", "abs_e_v", "terminated")
+
+    def expert_action(self, obs: jax.Array) -> jax.Array:
+        """The expert P-controller's torques (SPEC §4) as a brax action of this env."""
+        return torques_to_action(expert_torques(obs, self.robot, self.task), self.robot,
+                                 self.task.action_dim)
