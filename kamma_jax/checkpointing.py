@@ -1,0 +1,86 @@
+"""Orbax checkpoints of the whole training state, written atomically, the last K kept."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import jax
+import orbax.checkpoint as ocp
+
+from kamma_jax.trainer import TrainState
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint is missing, incomplete, corrupt or from another configuration."""
+
+
+def manager(directory: Path, keep: int) -> ocp.CheckpointManager:
+    """Synchronous manager: each save is finished (and atomically renamed) before we go on."""
+    options = ocp.CheckpointManagerOptions(max_to_keep=keep, enable_async_checkpointing=False,
+                                           create=True)
+    return ocp.CheckpointManager(Path(directory).absolute(), options=options)
+
+
+def _flat(tree: Any) -> dict[str, Any]:
+    """Leaves by their tree path; zero-size leaves (unused MuJoCo fields) are left out."""
+    leaves = jax.tree_util.tree_flatten_with_path(tree)[0]
+    return {jax.tree_util.keystr(p): x for p, x in leaves if x.size}
+
+
+def _unflat(template: Any, flat: dict[str, Any]) -> Any:
+    paths, treedef = jax.tree_util.tree_flatten_with_path(template)
+    return treedef.unflatten([flat.get(jax.tree_util.keystr(p), x) for p, x in paths])
+
+
+def _split(state: TrainState, with_replay: bool) -> dict[str, Any]:
+    items = {"state": _flat(state.replace(replay=state.replay.replace(data=None)))}
+    if with_replay:
+        items["replay"] = _flat(state.replay.data)
+    return items
+
+
+def save(mngr: ocp.CheckpointManager, step: int, state: TrainState, meta: dict[str, Any],
+         with_replay: bool) -> None:
+    """Write `state` (optionally without the replay items) and JSON metadata under `step`."""
+    items = _split(jax.device_get(state), with_replay)
+    args = {k: ocp.args.StandardSave(v) for k, v in items.items()}
+    args["meta"] = ocp.args.JsonSave(meta)
+    mngr.save(step, args=ocp.args.Composite(**args))
+    mngr.wait_until_finished()
+
+
+def latest_step(directory: Path) -> int | None:
+    """Latest complete checkpoint step under `directory`, or None."""
+    if not Path(directory).is_dir():
+        return None
+    return manager(directory, 1).latest_step()
+
+
+def read_meta(mngr: ocp.CheckpointManager, step: int) -> dict[str, Any]:
+    """The JSON metadata of checkpoint `step`."""
+    try:
+        return mngr.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))["meta"]
+    except Exception as err:  # orbax raises many types for unreadable files
+        raise CheckpointError(f"checkpoint {step} in {mngr.directory} cannot be read: {err}") from err
+
+
+def restore(mngr: ocp.CheckpointManager, step: int, template: TrainState) -> TrainState:
+    """Restore checkpoint `step` into the structure of `template` (a freshly initialised state).
+
+    Without stored replay items the template's empty buffer is kept (count reset to 0).
+    """
+    has_replay = (Path(mngr.directory) / str(step) / "replay").exists()
+    abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, _split(template, has_replay))
+    args = {k: ocp.args.StandardRestore(v) for k, v in abstract.items()}
+    try:
+        out = mngr.restore(step, args=ocp.args.Composite(**args))
+    except Exception as err:
+        raise CheckpointError(
+            f"checkpoint {step} in {mngr.directory} is incomplete or corrupt ({type(err).__name__}:"
+            f" {err}); delete that step's folder to fall back to an earlier one") from err
+    state = _unflat(template.replace(replay=template.replay.replace(data=None)), out["state"])
+    if has_replay:
+        data = _unflat(template.replay.data, out["replay"])
+        return state.replace(replay=state.replay.replace(data=data))
+    return state.replace(replay=template.replay)

@@ -1,0 +1,291 @@
+"""Typed experiment configuration: dataclasses loaded from YAML, validated before anything compiles."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from envs.params import RobotParams, TaskParams
+
+ALGOS = ("ddpg", "ka-ddpg", "kamma", "kamma-il")
+CURRICULA = ("none", "gv", "bd")
+SCHEDULES = ("linear", "exponential", "staged")
+GUIDE_NORMS = ("norm", "squared")
+
+
+def _doc(text: str, **kw):
+    """A dataclass field whose `help` metadata documents it."""
+    return field(metadata={"help": text}, **kw)
+
+
+def _positive(section: str, obj: Any, names: str) -> None:
+    for name in names.split():
+        value = getattr(obj, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(
+            value) or value <= 0:
+            raise ValueError(f"{section}.{name} must be a positive number, got {value!r}")
+
+
+def _choice(section: str, name: str, value: str, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise ValueError(f"{section}.{name} must be one of {', '.join(allowed)}; got {value!r}")
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """The learner and its DDPG core (SPEC §5, thesis Table 4.2)."""
+
+    algo: str = _doc("learner: ddpg, ka-ddpg, kamma or kamma-il", default="kamma")
+    hidden: tuple[int, ...] = _doc("hidden layer widths of actor and critic MLPs (ELU)",
+                                   default=(512, 512, 128))
+    actor_lr: float = _doc("Adam learning rate of the actor", default=3e-4)
+    critic_lr: float = _doc("Adam learning rate of the critic", default=1e-3)
+    batch_size: int = _doc("transitions per gradient update", default=512)
+    replay_capacity: int = _doc("ring replay capacity; the oldest transitions are overwritten first",
+                                default=1_000_000)
+    noise_std: float = _doc("Gaussian exploration noise std in actor-output units [0, 1]",
+                            default=0.1)
+    tau: float = _doc("soft target update rate", default=0.01)
+    gamma: float = _doc("discount factor", default=0.999)
+    updates_per_step: int = _doc(
+        "gradient updates per vectorised env step (all envs stepped once); see docs/training.md",
+        default=16)
+    learning_starts: int = _doc("stored transitions before the first gradient update",
+                                default=2048)
+    guide_norm: str = _doc("guiding reward distance: 'norm' (Euclidean) or 'squared' (Alg. 1)",
+                           default="norm")
+
+    def __post_init__(self) -> None:
+        _choice("agent", "algo", self.algo, ALGOS)
+        _choice("agent", "guide_norm", self.guide_norm, GUIDE_NORMS)
+        _positive("agent", self, "actor_lr critic_lr batch_size replay_capacity tau gamma "
+                  "updates_per_step learning_starts")
+        if not self.hidden or any(not isinstance(h, int) or h <= 0 for h in self.hidden):
+            raise ValueError(f"agent.hidden must be positive layer widths, got {self.hidden!r}")
+        if self.noise_std < 0:
+            raise ValueError(f"agent.noise_std must be >= 0, got {self.noise_std!r}")
+        if not 0 < self.tau <= 1 or not 0 < self.gamma <= 1:
+            raise ValueError(f"agent.tau and agent.gamma must lie in (0, 1], got "
+                             f"{self.tau!r}, {self.gamma!r}")
+        if self.batch_size > self.replay_capacity:
+            raise ValueError(f"agent.batch_size ({self.batch_size}) must not exceed "
+                             f"agent.replay_capacity ({self.replay_capacity})")
+
+
+@dataclass(frozen=True)
+class ScheduleConfig:
+    """Expert schedule p_t (also alpha_t, beta_t) as a function of the env-step count (SPEC §6)."""
+
+    kind: str = _doc("linear max(0, 1 - t/T), exponential exp(-t/T), or staged (steps of 1/n)",
+                     default="linear")
+    decay_steps: int = _doc("T: env steps (summed over envs) of the decay", default=300_000)
+    stages: int = _doc("number of equal steps down for the staged schedule", default=4)
+
+    def __post_init__(self) -> None:
+        _choice("schedule", "kind", self.kind, SCHEDULES)
+        _positive("schedule", self, "decay_steps stages")
+
+
+@dataclass(frozen=True)
+class CurriculumConfig:
+    """How commands are drawn at each episode start (SPEC §6)."""
+
+    kind: str = _doc("none (uniform), gv (growing variance) or bd (bimodal drift)", default="none")
+    horizon_steps: int = _doc("env steps over which GV widens and BD drifts", default=300_000)
+    v_low: float = _doc("lowest command in m/s (all curricula clip to [v_low, v_high])",
+                        default=1.0)
+    v_high: float = _doc("highest command in m/s", default=2.0)
+    gv_sigma_start: float = _doc("GV std at step 0 in m/s", default=0.05)
+    gv_sigma_end: float = _doc("GV std at the end of the horizon in m/s", default=0.5)
+    gv_stages: int = _doc("GV widens in this many equal stages; 0 widens smoothly", default=0)
+    bd_std: float = _doc("std of each BD mode in m/s", default=0.05)
+
+    def __post_init__(self) -> None:
+        _choice("curriculum", "kind", self.kind, CURRICULA)
+        _positive("curriculum", self, "horizon_steps gv_sigma_start gv_sigma_end bd_std")
+        if self.v_low >= self.v_high:
+            raise ValueError(f"curriculum.v_low ({self.v_low}) must be below curriculum.v_high "
+                             f"({self.v_high})")
+        if self.gv_stages < 0:
+            raise ValueError(f"curriculum.gv_stages must be >= 0, got {self.gv_stages!r}")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Size and bookkeeping of a run."""
+
+    num_envs: int = _doc("parallel environments per agent", default=256)
+    episodes: int = _doc("training episodes per agent, counted over all its envs", default=5000)
+    num_seeds: int = _doc("independent agents (own keys, networks, replay) in one program",
+                          default=1)
+    seed: int = _doc("seed of the first agent; agent i uses seed + i", default=20)
+    chunk_iterations: int = _doc(
+        "vectorised env steps per compiled call (one log line and progress tick each)",
+        default=100)
+    checkpoint_every: int = _doc("chunks between checkpoints (always one at the end)", default=5)
+    keep_checkpoints: int = _doc("how many of the latest checkpoints to keep", default=2)
+    checkpoint_replay: bool = _doc(
+        "store the replay buffer in checkpoints; without it a resumed run starts with an empty "
+        "buffer and is no longer identical to an uninterrupted one", default=True)
+    evaluate: bool = _doc("run the SPEC §7 evaluation at the end and write eval.json",
+                          default=True)
+
+    def __post_init__(self) -> None:
+        _positive("train", self, "num_envs episodes num_seeds chunk_iterations checkpoint_every "
+                  "keep_checkpoints")
+        if self.seed < 0:
+            raise ValueError(f"train.seed must be >= 0, got {self.seed!r}")
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """One named experiment: robot, task, learner, schedules and run size."""
+
+    name: str = _doc("experiment name (used for run directories and tables)", default="kamma")
+    description: str = _doc("free text describing the variant", default="")
+    robot: RobotParams = _doc("physical robot and simulation", default_factory=RobotParams)
+    task: TaskParams = _doc("command, observation, reward and expert", default_factory=TaskParams)
+    agent: AgentConfig = _doc("learner", default_factory=AgentConfig)
+    schedule: ScheduleConfig = _doc("expert schedule", default_factory=ScheduleConfig)
+    curriculum: CurriculumConfig = _doc("command curriculum", default_factory=CurriculumConfig)
+    train: TrainConfig = _doc("run size and bookkeeping", default_factory=TrainConfig)
+
+    def __post_init__(self) -> None:
+        if self.curriculum.v_low < self.task.v_cmd_low or self.curriculum.v_high > self.task.v_cmd_high:
+            raise ValueError(
+                f"curriculum range [{self.curriculum.v_low}, {self.curriculum.v_high}] must lie "
+                f"inside the task range [{self.task.v_cmd_low}, {self.task.v_cmd_high}]")
+
+    @property
+    def total_iterations(self) -> int:
+        """Vectorised env steps: episodes x episode length over the env count, whole chunks."""
+        needed = math.ceil(self.train.episodes * self.robot.episode_steps / self.train.num_envs)
+        chunk = self.chunk_iterations
+        return math.ceil(needed / chunk) * chunk
+
+    @property
+    def chunk_iterations(self) -> int:
+        """Iterations per compiled call, never more than the run needs."""
+        needed = math.ceil(self.train.episodes * self.robot.episode_steps / self.train.num_envs)
+        return min(self.train.chunk_iterations, needed)
+
+
+SECTIONS = {f.name: f.type for f in dataclasses.fields(ExperimentConfig)}
+
+
+def _coerce(value: Any, annotation: Any, where: str) -> Any:
+    """Check a YAML value against a field type, converting lists to tuples and ints to floats."""
+    origin = typing.get_origin(annotation)
+    if annotation is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if annotation is int and isinstance(value, float) and value.is_integer():
+        return int(value)
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ValueError(f"{where} must be a list, got {value!r}")
+        item = typing.get_args(annotation)[0]
+        return tuple(_coerce(v, item, f"{where}[{i}]") for i, v in enumerate(value))
+    if isinstance(annotation, type) and not isinstance(value, annotation) or (
+            annotation in (int, float) and isinstance(value, bool)):
+        raise ValueError(f"{where} must be of type {annotation.__name__}, got {value!r}")
+    return value
+
+
+def _build(cls: type, data: dict[str, Any], where: str) -> Any:
+    if not isinstance(data, dict):
+        raise ValueError(f"{where or 'config'} must be a mapping, got {data!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - fields)
+    if unknown:
+        raise ValueError(f"unknown config key(s) {', '.join(f'{where}{k}' for k in unknown)}; "
+                         f"allowed in {where.rstrip('.') or 'the top level'}: {', '.join(sorted(fields))}")
+    kwargs = {}
+    for name, value in data.items():
+        hint = hints[name]
+        if dataclasses.is_dataclass(hint):
+            kwargs[name] = _build(hint, value, f"{where}{name}.")
+        else:
+            kwargs[name] = _coerce(value, hint, f"{where}{name}")
+    return cls(**kwargs)
+
+
+def from_dict(data: dict[str, Any]) -> ExperimentConfig:
+    """Build and validate a config; unknown keys and wrong types raise naming the key."""
+    return _build(ExperimentConfig, data, "")
+
+
+def to_dict(cfg: ExperimentConfig) -> dict[str, Any]:
+    """Plain nested dict (tuples as lists) for YAML and JSON."""
+    def plain(x):
+        if isinstance(x, tuple):
+            return [plain(v) for v in x]
+        if isinstance(x, dict):
+            return {k: plain(v) for k, v in x.items()}
+        return x
+    return plain(dataclasses.asdict(cfg))
+
+
+def load(path: str | Path) -> ExperimentConfig:
+    """Load a YAML config file."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"config file {path} does not exist")
+    return from_dict(yaml.safe_load(path.read_text()) or {})
+
+
+def save(cfg: ExperimentConfig, path: str | Path) -> None:
+    """Write the resolved config as YAML."""
+    Path(path).write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
+
+
+def override(cfg: ExperimentConfig, assignments: list[str]) -> ExperimentConfig:
+    """Apply `section.field=value` strings (values parsed as YAML) and re-validate."""
+    data = to_dict(cfg)
+    for item in assignments:
+        key, sep, raw = item.partition("=")
+        if not sep:
+            raise ValueError(f"--set expects field=value, got {item!r}")
+        node = data
+        parts = key.strip().split(".")
+        for part in parts[:-1]:
+            if not isinstance(node.get(part), dict):
+                raise ValueError(f"unknown config section {part!r} in {key!r}; sections: "
+                                 f"{', '.join(s for s in SECTIONS if isinstance(data[s], dict))}")
+            node = node[part]
+        if parts[-1] not in node:
+            raise ValueError(f"unknown config key {key!r}; allowed: {', '.join(sorted(node))}")
+        node[parts[-1]] = yaml.safe_load(raw)
+    return from_dict(data)
+
+
+def differing_fields(a: ExperimentConfig, b: ExperimentConfig, prefix: str = "") -> list[str]:
+    """Dotted names of the fields whose values differ between two configs."""
+    out = []
+    for f in dataclasses.fields(a):
+        va, vb = getattr(a, f.name), getattr(b, f.name)
+        if dataclasses.is_dataclass(va):
+            out += differing_fields(va, vb, f"{prefix}{f.name}.")
+        elif va != vb:
+            out.append(f"{prefix}{f.name}")
+    return out
+
+
+def field_help() -> dict[str, str]:
+    """Dotted field name -> its documentation, for every leaf field."""
+    out = {}
+    for section in dataclasses.fields(ExperimentConfig):
+        hint = typing.get_type_hints(ExperimentConfig)[section.name]
+        if dataclasses.is_dataclass(hint):
+            for f in dataclasses.fields(hint):
+                out[f"{section.name}.{f.name}"] = f.metadata.get("help", "")
+        else:
+            out[section.name] = section.metadata.get("help", "")
+    return out
+

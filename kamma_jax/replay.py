@@ -1,0 +1,60 @@
+"""Device-resident ring replay buffer as pure init / add / sample functions.
+
+The array has a fixed allocated size; `capacity` (<= allocated) is a traced value, so agents with
+a 10k FIFO and a 1M buffer can share one compiled program. Writes go to slots
+(count + i) mod capacity, so the oldest items are overwritten first.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+
+@struct.dataclass
+class Transition:
+    """One stored step; `terminal` stops bootstrapping, `truncated` is kept for the record."""
+
+    obs: jax.Array
+    action: jax.Array
+    reward: jax.Array
+    next_obs: jax.Array
+    terminal: jax.Array
+    truncated: jax.Array
+
+
+@struct.dataclass
+class Replay:
+    """Ring buffer state: the items, how many were ever added, and the usable capacity."""
+
+    data: Transition
+    count: jax.Array
+    capacity: jax.Array
+
+    @property
+    def size(self) -> jax.Array:
+        """Number of filled slots."""
+        return jnp.minimum(self.count, self.capacity)
+
+
+def init(example: Transition, allocated: int, capacity: int | jax.Array | None = None) -> Replay:
+    """Empty buffer of `allocated` slots shaped like one `example` transition."""
+    data = jax.tree.map(lambda x: jnp.zeros((allocated, *jnp.shape(x)), jnp.asarray(x).dtype),
+                        example)
+    cap = allocated if capacity is None else capacity
+    return Replay(data, jnp.zeros((), jnp.int32), jnp.asarray(cap, jnp.int32))
+
+
+def add(replay: Replay, batch: Transition) -> Replay:
+    """Append a leading-axis batch of transitions, overwriting the oldest when full."""
+    n = jax.tree.leaves(batch)[0].shape[0]
+    slots = (replay.count + jnp.arange(n, dtype=jnp.int32)) % replay.capacity
+    data = jax.tree.map(lambda buf, x: buf.at[slots].set(x), replay.data, batch)
+    return replay.replace(data=data, count=replay.count + n)
+
+
+def sample(replay: Replay, key: jax.Array, batch_size: int) -> Transition:
+    """Uniform sample with replacement over the filled slots only."""
+    idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(replay.size, 1))
+    return jax.tree.map(lambda buf: buf[idx], replay.data)

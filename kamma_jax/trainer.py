@@ -1,0 +1,231 @@
+"""The training iteration as one pure function, scanned into chunks and vmapped over agents.
+
+Agents act in a 4-slot action space: a d-dimensional learner (d = 1, 2, 4) uses the first d
+slots, the rest are masked to zero everywhere (noise, replay, critic input), and a fixed linear
+embedding maps the slots to the four wheels. So 1D, 2D and 4D learners have identical shapes and
+share one compiled program; a masked slot gets no gradient, which makes a d-slot agent the
+d-dimensional agent of the thesis up to the initial weight scale of the critic's first layer.
+
+An *agent* is one learner with its own key, networks, optimiser states, replay buffer and batch
+of environments. Everything that differs between agents without changing array shapes (learner
+rule, schedule, curriculum, FIFO capacity, noise, discount, seed) is traced data in `AgentSpec`,
+so many seeds and variants train in one compiled program.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from kamma_jax import curricula, learners, replay, schedules
+from kamma_jax.config import ExperimentConfig
+from kamma_jax.ddpg import DDPG, AgentState
+
+WHEELS = ("fl", "rl", "fr", "rr")
+SLOTS = 4
+
+
+def action_maps(action_dim: int) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """(mask over slots, slots -> wheels embedding, wheels -> slots projection) for 1/2/4D.
+
+    1D drives all wheels with slot 0, 2D drives the left pair with slot 0 and the right pair
+    with slot 1; projection takes the mean of the wheels a slot drives.
+    """
+    drives = {1: [[0, 1, 2, 3]], 2: [[0, 1], [2, 3]], 4: [[0], [1], [2], [3]]}[action_dim]
+    embed = jnp.zeros((SLOTS, 4))
+    project = jnp.zeros((4, SLOTS))
+    for slot, wheels in enumerate(drives):
+        embed = embed.at[slot, jnp.array(wheels)].set(1.0)
+        project = project.at[jnp.array(wheels), slot].set(1.0 / len(wheels))
+    mask = (jnp.arange(SLOTS) < action_dim).astype(jnp.float32)
+    return mask, embed, project
+
+
+class TrackingEnv(Protocol):
+    """What the trainer needs of an environment (the brax `Env` API plus two methods).
+
+    Actions are the four wheels' brax actions in [-1, 1]; `expert_action` returns the same.
+    """
+
+    observation_size: int
+    action_size: int
+
+    def reset_to(self, rng: jax.Array, command: jax.Array) -> Any: ...
+    def step(self, state: Any, action: jax.Array) -> Any: ...
+    def expert_action(self, obs: jax.Array) -> jax.Array: ...
+
+
+@struct.dataclass
+class AgentSpec:
+    """Per-agent settings that are traced values, not compile-time constants."""
+
+    rule: learners.Rule
+    schedule: schedules.Schedule
+    curriculum: curricula.Curriculum
+    omega_cmd: jax.Array
+    action_mask: jax.Array
+    embed: jax.Array
+    project: jax.Array
+    capacity: jax.Array
+    noise_std: jax.Array
+    gamma: jax.Array
+    tau: jax.Array
+    seed: jax.Array
+
+    @classmethod
+    def from_config(cls, cfg: ExperimentConfig, seed: int) -> AgentSpec:
+        f = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
+        return cls(learners.Rule.from_algo(cfg.agent.algo, cfg.agent.guide_norm),
+                   schedules.Schedule.from_config(cfg.schedule),
+                   curricula.Curriculum.from_config(cfg.curriculum), f(cfg.task.omega_cmd),
+                   *action_maps(cfg.task.action_dim), jnp.asarray(cfg.agent.replay_capacity, jnp.int32), f(cfg.agent.noise_std),
+                   f(cfg.agent.gamma), f(cfg.agent.tau), jnp.asarray(seed, jnp.uint32))
+
+
+@struct.dataclass
+class TrainState:
+    """Everything a run needs to continue exactly: networks, replay, envs, keys, counters."""
+
+    agent: AgentState
+    replay: replay.Replay
+    env_state: Any
+    key: jax.Array
+    env_steps: jax.Array
+    episodes: jax.Array
+    iteration: jax.Array
+    ep_true: jax.Array
+    ep_shaped: jax.Array
+
+
+def stack_specs(specs: list[AgentSpec]) -> AgentSpec:
+    """Stack per-agent specs along a leading agent axis."""
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *specs)
+
+
+def _select_rows(done: jax.Array, fresh: Any, old: Any) -> Any:
+    """Per env, the fresh value where `done`, else the old one."""
+    def pick(f, o):
+        return jnp.where(done.reshape(done.shape + (1,) * (o.ndim - 1)), f, o)
+    return jax.tree.map(pick, fresh, old)
+
+
+class Trainer:
+    """Builds the jitted `init` and `run_chunk` for one shape-defining configuration.
+
+    Agents packed together must share: env parameters, network sizes, batch size, updates per
+    step, env count and the allocated replay size (`allocated`, at least every agent's capacity).
+    """
+
+    def __init__(self, env: TrackingEnv, cfg: ExperimentConfig, allocated: int | None = None):
+        self.env, self.cfg = env, cfg
+        self.num_envs = cfg.train.num_envs
+        if env.action_size != 4:
+            raise ValueError(f"the trainer drives all four wheels; the env takes "
+                             f"{env.action_size} action dimensions (build it with action_dim=4)")
+        self.ddpg = DDPG(cfg.agent, env.observation_size, SLOTS)
+        self.allocated = allocated or cfg.agent.replay_capacity
+        self.batch_size = cfg.agent.batch_size
+        self.updates = cfg.agent.updates_per_step
+        self.learning_starts = max(cfg.agent.learning_starts, cfg.agent.batch_size)
+        self.init = jax.jit(jax.vmap(self._init))
+        self.run_chunk = jax.jit(jax.vmap(self._chunk, in_axes=(0, 0, None)),
+                                 static_argnums=2, donate_argnums=0)
+
+    def _reset_envs(self, spec: AgentSpec, key: jax.Array, step: jax.Array) -> Any:
+        k_cmd, k_env = jax.random.split(key)
+        speeds = curricula.sample_speeds(spec.curriculum, k_cmd, step, self.num_envs)
+        commands = jnp.stack([speeds, jnp.full_like(speeds, spec.omega_cmd)], axis=-1)
+        return jax.vmap(self.env.reset_to)(jax.random.split(k_env, self.num_envs), commands)
+
+    def _init(self, spec: AgentSpec) -> TrainState:
+        key = jax.random.PRNGKey(spec.seed)
+        key, k_agent, k_env = jax.random.split(key, 3)
+        env_state = self._reset_envs(spec, k_env, jnp.zeros((), jnp.int32))
+        obs_dim, act_dim = self.env.observation_size, SLOTS
+        example = replay.Transition(jnp.zeros(obs_dim), jnp.zeros(act_dim), jnp.zeros(()),
+                                    jnp.zeros(obs_dim), jnp.zeros(()), jnp.zeros(()))
+        buffer = replay.init(example, self.allocated, spec.capacity)
+        zeros = jnp.zeros(self.num_envs)
+        i0 = jnp.zeros((), jnp.int32)
+        return TrainState(self.ddpg.init(k_agent), buffer, env_state, key, i0, i0, i0, zeros,
+                          zeros)
+
+    def _iteration(self, spec: AgentSpec, ts: TrainState) -> tuple[TrainState, dict]:
+        """Step every env once by the learner's rule, store, update, reset finished episodes."""
+        key, k_noise, k_mask, k_reset, k_upd = jax.random.split(ts.key, 5)
+        p = schedules.expert_weight(spec.schedule, ts.env_steps)
+        obs = ts.env_state.obs
+        mu = self.ddpg.policy(ts.agent.actor, obs)
+        noisy = mu + spec.noise_std * jax.random.normal(k_noise, mu.shape)
+        u_agent = jnp.clip(noisy, 0.0, 1.0) * spec.action_mask
+        u_expert = 0.5 * (jax.vmap(self.env.expert_action)(obs) + 1.0) @ spec.project
+        u, expert_acts = learners.act(spec.rule, k_mask, p, u_agent, u_expert)
+        nxt = jax.vmap(self.env.step)(ts.env_state, 2.0 * (u @ spec.embed) - 1.0)
+        r_env = nxt.reward
+        r = learners.stored_reward(spec.rule, p, r_env, u, u_agent, u_expert)
+        truncated = nxt.info["truncation"]
+        terminal = nxt.done * (1.0 - truncated)
+        buffer = replay.add(ts.replay, replay.Transition(obs, u, r, nxt.obs, terminal, truncated))
+
+        def update(agent, k):
+            batch = replay.sample(buffer, k, self.batch_size)
+            return self.ddpg.update(agent, batch, spec.gamma, spec.tau)
+
+        agent, losses = jax.lax.scan(update, ts.agent, jax.random.split(k_upd, self.updates))
+        ready = buffer.size >= self.learning_starts
+        agent = jax.tree.map(lambda n, o: jnp.where(ready, n, o), agent, ts.agent)
+        losses = jax.tree.map(lambda x: jnp.where(ready, x[-1], jnp.nan), losses)
+
+        done = nxt.done > 0
+        ep_true, ep_shaped = ts.ep_true + r_env, ts.ep_shaped + r
+        env_steps = ts.env_steps + self.num_envs
+        fresh = self._reset_envs(spec, k_reset, env_steps)
+        torques = nxt.info["torques"].mean(0)
+        metrics = {
+            "reward_true": r_env.mean(), "reward_shaped": r.mean(), "expert_weight": p,
+            "expert_acted": expert_acts.mean(), "abs_speed_error": nxt.metrics["abs_e_v"].mean(),
+            "episode_return_true_sum": jnp.sum(jnp.where(done, ep_true, 0.0)),
+            "episode_return_shaped_sum": jnp.sum(jnp.where(done, ep_shaped, 0.0)),
+            "episodes_finished": done.sum(), "ready": ready,
+            **{f"torque_{w}": torques[i] for i, w in enumerate(WHEELS)},
+            **losses, **curricula.state(spec.curriculum, ts.env_steps),
+        }
+        new = TrainState(agent, buffer, _select_rows(done, fresh, nxt), key, env_steps,
+                         ts.episodes + done.sum(), ts.iteration + 1,
+                         jnp.where(done, 0.0, ep_true), jnp.where(done, 0.0, ep_shaped))
+        return new, metrics
+
+    def _chunk(self, ts: TrainState, spec: AgentSpec, length: int) -> tuple[TrainState, dict]:
+        """`length` iterations; returns chunk summaries and where things first went non-finite."""
+        def body(carry, _):
+            ts, first_bad = carry
+            ts, m = self._iteration(spec, ts)
+            finite = jnp.isfinite(jnp.stack([jnp.where(m["ready"], m[k], 0.0) for k in
+                                             ("critic_loss", "actor_loss", "q_mean")]))
+            first_bad = jnp.where((first_bad < 0) & ~finite, ts.iteration, first_bad)
+            return (ts, first_bad), m
+
+        start = jnp.full((3,), -1, jnp.int32)
+        (ts, first_bad), m = jax.lax.scan(body, (ts, start), None, length=length)
+        sums = ("episode_return_true_sum", "episode_return_shaped_sum", "episodes_finished")
+        ready = m["ready"]
+        summary = {}
+        for k, v in m.items():
+            if k in sums:
+                summary[k] = v.sum()
+            elif k in ("critic_loss", "actor_loss", "q_mean"):
+                summary[k] = jnp.sum(jnp.where(ready, v, 0.0)) / jnp.maximum(ready.sum(), 1)
+            elif k != "ready":
+                summary[k] = v.mean()
+        summary["updates_done"] = ready.sum() * self.updates
+        params_finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in
+                                           jax.tree.leaves((ts.agent.actor, ts.agent.critic))]))
+        summary["first_nonfinite"] = first_bad
+        summary["params_finite"] = params_finite
+        summary["env_steps"] = ts.env_steps
+        summary["episodes"] = ts.episodes
+        summary["iteration"] = ts.iteration
+        return ts, summary
