@@ -134,6 +134,11 @@ class Trainer:
         self.run_chunk = jax.jit(jax.vmap(self._chunk, in_axes=(0, 0, None)),
                                  static_argnums=2, donate_argnums=0)
 
+    def deterministic_action(self, actor: dict, spec: AgentSpec, obs: jax.Array) -> jax.Array:
+        """The env's brax action of the noise-free policy (evaluation)."""
+        u = self.ddpg.policy(actor, obs) * spec.action_mask
+        return 2.0 * (u @ spec.embed) - 1.0
+
     def _reset_envs(self, spec: AgentSpec, key: jax.Array, step: jax.Array) -> Any:
         k_cmd, k_env = jax.random.split(key)
         speeds = curricula.sample_speeds(spec.curriculum, k_cmd, step, self.num_envs)

@@ -1,0 +1,179 @@
+"""The evaluation protocol of SPEC §7, jitted over all seeds and all 50 ramp commands at once.
+
+    python -m kamma_jax.evaluate RUN_DIR      # writes RUN_DIR/eval.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+RAMP = (1.0, 2.0, 50)
+"""Evaluation commands: linspace(1.0, 2.0, 50) m/s, yaw rate 0."""
+METRICS = ("tracking_error", "smoothness", "steady_state_error", "rise_time")
+STEADY_SECONDS = 3.0
+RISE_FRACTION = 0.05
+
+
+def ramp_commands() -> np.ndarray:
+    """The 50 evaluation speeds."""
+    return np.linspace(*RAMP)
+
+
+def rollout(env: Any, policy: Callable[[jax.Array], jax.Array], commands: jax.Array,
+            steps: int) -> tuple[jax.Array, jax.Array]:
+    """Speeds (n, steps) and applied torques (n, steps, 4) of one episode per command, from rest.
+
+    `policy` maps one observation to the env's brax action; no noise, no expert.
+    """
+    def one(command):
+        state = env.reset_to(jax.random.PRNGKey(0), jnp.stack([command, 0.0]))
+
+        def step(state, _):
+            state = env.step(state, policy(state.obs))
+            return state, (state.info["speed"], state.info["torques"])
+
+        return jax.lax.scan(step, state, None, length=steps)[1]
+
+    return jax.vmap(one)(commands)
+
+
+def episode_metrics(speeds: np.ndarray, torques: np.ndarray, commands: np.ndarray,
+                    dt: float) -> dict[str, np.ndarray]:
+    """Per episode: tracking error, smoothness, steady-state error (last 3 s), rise time (s).
+
+    Rise time is the first time |v_cmd - v| <= 5 % of v_cmd, NaN when never reached.
+    """
+    err = np.abs(commands[..., None] - speeds)
+    last = max(1, int(round(STEADY_SECONDS / dt)))
+    diffs = np.sum(np.diff(torques, axis=-2) ** 2, axis=-1)
+    within = err <= RISE_FRACTION * commands[..., None]
+    first = np.argmax(within, axis=-1)
+    rise = np.where(within.any(axis=-1), (first + 1) * dt, np.nan)
+    return {"tracking_error": err.mean(-1), "smoothness": diffs.mean(-1),
+            "steady_state_error": err[..., -last:].mean(-1), "rise_time": rise}
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple, np.ndarray)):
+        return [_jsonable(v) for v in np.asarray(x).tolist()] if isinstance(
+            x, np.ndarray) else [_jsonable(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def reference_rows(env: Any, steps: int) -> dict[str, Any]:
+    """The expert Controller's per-episode metrics and the full-torque bound on the ramp."""
+    from envs import full_torque_bound  # the env package provides the physics bound
+
+    cmds = jnp.asarray(ramp_commands(), jnp.float32)
+    speeds, torques = jax.jit(lambda c: rollout(env, env.expert_action, c, steps))(cmds)
+    ctrl = episode_metrics(np.asarray(speeds), np.asarray(torques), np.asarray(cmds), env.dt)
+    bound = np.asarray(jax.jit(lambda c: full_torque_bound(env, c))(cmds))
+    return {"controller": ctrl, "full_torque_bound": bound}
+
+
+def agent_rows(env: Any, act: Callable[[Any, jax.Array], jax.Array], params: Any,
+               steps: int) -> dict[str, np.ndarray]:
+    """Per-agent, per-episode metrics (agents, 50) for stacked `params`; `act(p, obs)` -> action."""
+    cmds = jnp.asarray(ramp_commands(), jnp.float32)
+
+    @jax.jit
+    def run(params):
+        return jax.vmap(lambda p: rollout(env, lambda o: act(p, o), cmds, steps))(params)
+
+    speeds, torques = run(params)
+    return episode_metrics(np.asarray(speeds), np.asarray(torques), np.asarray(cmds)[None],
+                           env.dt) | {"speeds": np.asarray(speeds)}
+
+
+def convergence(rewards: np.ndarray, episodes: np.ndarray) -> dict[str, Any]:
+    """Convergence episode and stability grade from a per-chunk true-reward curve.
+
+    Final level F = mean of the last 10 % of chunks; band = 10 % of the curve's range (at least
+    1e-6). The convergence episode is the first logged episode count after which every chunk
+    stays within the band of F. Grade: 'stable' if that happens within the first 80 % of the
+    run, 'late' if after, 'unstable' if even the last 10 % leave the band.
+    """
+    r = np.asarray(rewards, float)
+    n = len(r)
+    tail = max(1, n // 10)
+    final = r[-tail:].mean()
+    band = max(0.1 * (r.max() - r.min()), 1e-6)
+    inside = np.abs(r - final) <= band
+    outside = np.nonzero(~inside)[0]
+    first = 0 if outside.size == 0 else outside[-1] + 1
+    if not inside[-tail:].all() or first >= n:
+        return {"episode": None, "grade": "unstable", "final_reward": final, "band": band}
+    grade = "stable" if first <= 0.8 * (n - 1) else "late"
+    return {"episode": int(episodes[first]), "grade": grade, "final_reward": final, "band": band}
+
+
+STABILITY_RULE = (
+    "per seed, on the per-chunk mean true (unshaped) reward: final level F = mean of the last "
+    "10% of chunks, band = 10% of the curve's range; convergence episode = first logged episode "
+    "after which every chunk stays within F +/- band; 'stable' if it converges within the first "
+    "80% of training, 'late' if after, 'unstable' if the last 10% leave the band. The variant "
+    "grade is the worst grade of its seeds.")
+GRADE_ORDER = ("stable", "late", "unstable")
+
+
+def evaluate_run(run_dir: str | Path) -> dict[str, Any]:
+    """Evaluate a finished or checkpointed run directory and write eval.json there."""
+    from kamma_jax.runner import load_run  # the runner knows the run-directory layout
+
+    run = load_run(Path(run_dir))
+    env, trainer, params, specs, history = (run.env, run.trainer, run.actor_params, run.specs,
+                                            run.history)
+    steps = run.cfg.robot.episode_steps
+    rows = agent_rows(env, lambda p, o: trainer.deterministic_action(p[0], p[1], o),
+                      (params, specs), steps)
+    refs = reference_rows(env, steps)
+    n = len(run.labels)
+    out: dict[str, Any] = {"commands": ramp_commands(), "run": run.cfg.name,
+                           "labels": run.labels, "seeds": [int(s) for s in np.asarray(specs.seed)]}
+    for key in METRICS:
+        out[key] = rows[key]
+    # The Controller is deterministic: the same 50 values stand for every seed.
+    out["controller"] = {k: [v] * n for k, v in refs["controller"].items()}
+    out["full_torque_bound"] = refs["full_torque_bound"]
+    conv = [convergence(history[i]["reward_true"], history[i]["episodes"])
+            for i in range(len(history))]
+    out["convergence_episode"] = [c["episode"] for c in conv]
+    grades = [c["grade"] for c in conv]
+    out["stability"] = {"per_seed": grades,
+                        "grade": max(grades, key=GRADE_ORDER.index) if grades else None,
+                        "rule": STABILITY_RULE}
+    out["summary"] = {k: {"mean": float(np.nanmean(out[k])), "std": float(np.nanstd(out[k]))}
+                      for k in METRICS}
+    payload = _jsonable(out)
+    Path(run_dir, "eval.json").write_text(json.dumps(payload, indent=1))
+    return payload
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description="Evaluate a run directory on the SPEC §7 ramp.")
+    ap.add_argument("run_dir")
+    args = ap.parse_args()
+    res = evaluate_run(args.run_dir)
+    s = res["summary"]
+    ctrl = np.asarray(res["controller"]["tracking_error"], float)
+    print(f"{args.run_dir}: tracking error {s['tracking_error']['mean']:.4f} ± "
+          f"{s['tracking_error']['std']:.4f} m/s (controller {ctrl.mean():.4f}, full-torque bound "
+          f"{np.mean(res['full_torque_bound']):.4f}); smoothness {s['smoothness']['mean']:.3f}; "
+          f"stability {res['stability']['grade']}; wrote eval.json")
+
+
+if __name__ == "__main__":
+    main()
