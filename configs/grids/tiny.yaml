@@ -1,0 +1,20 @@
+# A two-variant grid small enough for CPU tests and notebooks (seconds of training, not learning).
+name: tiny
+seeds: 1
+seed: 20
+set:
+  - agent.hidden=[32, 32]
+  - agent.batch_size=64
+  - agent.learning_starts=64
+  - agent.updates_per_step=1
+  - agent.replay_capacity=4000
+  - train.num_envs=4
+  - train.episodes=8
+  - train.chunk_iterations=50
+  - train.checkpoint_every=1000000
+  - train.checkpoint_replay=false
+variants:
+  kamma: configs/kamma.yaml
+  kamma-il: configs/kamma-il.yaml
+tables:
+  "5.2": [kamma, kamma-il, controller]

@@ -1,0 +1,195 @@
+"""Run an experiment grid (a YAML file listing variants), pack agents into as few compiled
+programs as their shapes allow, evaluate, and write results.json, tables.md and figures.
+
+    python -m kamma_jax.grid thesis --out results/thesis
+    python -m kamma_jax.grid thesis --out /tmp/small --seeds 1 --episodes 200 --variants kamma kamma-il
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from kamma_jax import config as C
+from kamma_jax.evaluate import METRICS, STABILITY_RULE, GRADE_ORDER, _jsonable
+
+CONTROLLER = "controller"
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A named list of variants, their seeds, and how they are grouped into tables."""
+
+    name: str
+    variants: dict[str, C.ExperimentConfig]
+    seeds: tuple[int, ...]
+    tables: dict[str, list[str]]
+
+
+def grid_path(name_or_path: str) -> Path:
+    """`thesis` -> configs/grids/thesis.yaml; a path is taken as it is."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml"):
+        return p
+    return Path(__file__).resolve().parent.parent / "configs" / "grids" / f"{name_or_path}.yaml"
+
+
+def load_grid(name_or_path: str, seeds: int | None = None, episodes: int | None = None,
+              only: list[str] | None = None, sets: list[str] | None = None) -> Grid:
+    """Read a grid file and apply the command-line reductions; errors name the bad value."""
+    path = grid_path(name_or_path)
+    if not path.is_file():
+        raise FileNotFoundError(f"grid {name_or_path!r}: no file {path}")
+    raw = yaml.safe_load(path.read_text())
+    unknown = set(raw) - {"name", "seeds", "seed", "set", "variants", "tables"}
+    if unknown:
+        raise ValueError(f"grid {path}: unknown keys {sorted(unknown)}")
+    root = path.resolve().parent.parent.parent
+    n_seeds = seeds if seeds is not None else int(raw.get("seeds", 5))
+    if n_seeds <= 0:
+        raise ValueError(f"--seeds must be positive, got {n_seeds}")
+    first = int(raw.get("seed", 20))
+    overrides = list(raw.get("set", [])) + (sets or [])
+    if episodes is not None:
+        overrides.append(f"train.episodes={episodes}")
+    names = list(raw["variants"])
+    if only:
+        missing = sorted(set(only) - set(names))
+        if missing:
+            raise ValueError(f"--variants: unknown {missing}; the grid has {', '.join(names)}")
+        names = [n for n in names if n in only]
+    variants = {}
+    for n in names:
+        cfg_path = Path(raw["variants"][n])
+        cfg_path = cfg_path if cfg_path.is_absolute() else root / cfg_path
+        variants[n] = C.override(C.load(cfg_path), overrides + [f"name={n}"])
+    tables = {t: [v for v in vs if v in variants or v == CONTROLLER]
+              for t, vs in raw.get("tables", {"all": names}).items()}
+    tables = {t: vs for t, vs in tables.items() if any(v != CONTROLLER for v in vs)}
+    return Grid(raw.get("name", path.stem), variants, tuple(range(first, first + n_seeds)), tables)
+
+
+def packs(grid: Grid, max_agents: int | None) -> list[list[str]]:
+    """Variant names grouped so each group shares one compiled program (and fits max_agents)."""
+    from kamma_jax.runner import shape_key
+
+    groups: dict[Any, list[str]] = {}
+    for name, cfg in grid.variants.items():
+        groups.setdefault(shape_key(cfg), []).append(name)
+    per = max(1, (max_agents or 10**9) // len(grid.seeds))
+    return [g[i:i + per] for g in groups.values() for i in range(0, len(g), per)]
+
+
+def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bool = False,
+             progress: bool = True) -> dict[str, Any]:
+    """Train and evaluate every variant; write results.json, tables.md and figures to `out`."""
+    from kamma_jax import plots, runner
+
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    results: dict[str, Any] = {"grid": grid.name, "seeds": list(grid.seeds), "variants": {},
+                               "packs": [], "stability_rule": STABILITY_RULE}
+    for i, names in enumerate(packs(grid, max_agents)):
+        run_dir = out / "runs" / f"pack{i}-{'+'.join(names)}"
+        variants = [runner.Variant(n, grid.variants[n], grid.seeds) for n in names]
+        t_pack = time.perf_counter()
+        summary = runner.train(variants, run_dir, overwrite=overwrite, progress=progress)
+        ev = json.loads((run_dir / "eval.json").read_text())
+        results["packs"].append({"variants": names, "agents": summary["agents"],
+                                 "compile_s": summary["compile_s"],
+                                 "train_s": summary["train_s_this_session"],
+                                 "wall_s": time.perf_counter() - t_pack,
+                                 "env_steps_per_s": summary["env_steps_per_s"],
+                                 "run_dir": str(run_dir.relative_to(out))})
+        results["commands"] = ev["commands"]
+        results["full_torque_bound"] = ev["full_torque_bound"]
+        results["controller"] = {k: v[0] for k, v in ev["controller"].items()}
+        for n in names:
+            idx = [j for j, lab in enumerate(ev["labels"]) if lab.split("/")[0] == n]
+            grades = [ev["stability"]["per_seed"][j] for j in idx]
+            results["variants"][n] = {
+                "config": C.to_dict(grid.variants[n]), "run_dir": str(run_dir.relative_to(out)),
+                "agents": idx, **{k: [ev[k][j] for j in idx] for k in METRICS},
+                "convergence_episode": [ev["convergence_episode"][j] for j in idx],
+                "stability": {"per_seed": grades,
+                              "grade": max(grades, key=GRADE_ORDER.index)}}
+    results["wall_s"] = time.perf_counter() - t0
+    (out / "results.json").write_text(json.dumps(_jsonable(results), indent=1))
+    (out / "tables.md").write_text(tables_md(results, grid.tables))
+    plots.grid_figures(results, grid.tables, out)
+    return results
+
+
+def _row(name: str, r: dict[str, Any], bound: np.ndarray, ctrl: np.ndarray) -> str:
+    te = np.asarray(r["tracking_error"], float)
+    sm = np.asarray(r["smoothness"], float)
+    ss = np.asarray(r["steady_state_error"], float)
+    conv = [c for c in r.get("convergence_episode", []) if c is not None]
+    conv_s = f"{np.mean(conv):.0f}" if conv else "—"
+    if len(conv) < len(r.get("convergence_episode", [])):
+        conv_s += f" ({len(r['convergence_episode']) - len(conv)} n/c)"
+    return (f"| {name} | {te.mean():.3f} ± {te.std():.3f} | {sm.mean():.2f} ± {sm.std():.2f} | "
+            f"{conv_s} | {r.get('stability', {}).get('grade', '—')} | "
+            f"{te.mean() / bound.mean():.2f} | {te.mean() / ctrl.mean():.2f} | "
+            f"{ss.mean():.3f} |")
+
+
+def tables_md(results: dict[str, Any], tables: dict[str, list[str]]) -> str:
+    """Tables in the thesis's format plus ratios to the bound and the Controller."""
+    bound = np.asarray(results["full_torque_bound"], float)
+    ctrl_row = results["controller"]
+    ctrl = np.asarray(ctrl_row["tracking_error"], float)
+    lines = [f"# {results['grid']} grid: seeds {results['seeds']}", "",
+             "Tracking error (m/s) and smoothness are mean ± std over all 50 ramp episodes of all "
+             "seeds. TE/bound and TE/Ctrl divide the mean tracking error by the full-torque bound's "
+             f"mean ({bound.mean():.3f} m/s) and the Controller's ({ctrl.mean():.3f} m/s). "
+             "Convergence episode: mean over seeds (n/c = not converged). Stability: "
+             f"{results['stability_rule']}", ""]
+    header = ("| Method | Tracking error (m/s) | Smoothness | Convergence episode | Stability | "
+              "TE/bound | TE/Ctrl | Steady-state error (m/s) |")
+    for table, names in tables.items():
+        lines += [f"## Table {table}", "", header, "|" + "---|" * 8]
+        for n in names:
+            if n == CONTROLLER:
+                lines.append(_row("Controller", {**ctrl_row, "stability": {"grade": "—"}}, bound,
+                                  ctrl))
+            else:
+                lines.append(_row(n, results["variants"][n], bound, ctrl))
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("grid", help="grid name in configs/grids/ or a YAML path")
+    ap.add_argument("--out", required=True, help="output directory")
+    ap.add_argument("--seeds", type=int, help="seeds per variant (default: the grid's)")
+    ap.add_argument("--episodes", type=int, help="training episodes per agent")
+    ap.add_argument("--variants", nargs="+", help="only these variants")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="override a config field in every variant")
+    ap.add_argument("--max-agents", type=int, help="most agents in one compiled program")
+    ap.add_argument("--overwrite", action="store_true", help="replace earlier runs in --out")
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args()
+    try:
+        grid = load_grid(args.grid, args.seeds, args.episodes, args.variants, args.set)
+    except (ValueError, FileNotFoundError) as err:
+        raise SystemExit(f"error: {err}") from err
+    res = run_grid(grid, Path(args.out), args.max_agents, args.overwrite, not args.no_progress)
+    print((Path(args.out) / "tables.md").read_text())
+    print(f"grid wall time {res['wall_s']:.1f} s; packs: " + "; ".join(
+        f"{'+'.join(p['variants'])}: {p['agents']} agents, compile {p['compile_s']:.1f} s, "
+        f"train {p['train_s']:.1f} s" for p in res["packs"]))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,85 @@
+"""Figures of a grid's results: error and smoothness against speed, torque and reward curves."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from kamma_jax.run_logging import history  # noqa: E402
+
+WHEELS = ("fl", "rl", "fr", "rr")
+
+
+def _learners(names: list[str]) -> list[str]:
+    return [n for n in names if n != "controller"]
+
+
+def speed_curves(results: dict[str, Any], names: list[str], metric: str, path: Path) -> None:
+    """Metric against commanded speed: mean per variant (thick), each seed (thin), references."""
+    v = np.asarray(results["commands"], float)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for i, n in enumerate(_learners(names)):
+        vals = np.asarray(results["variants"][n][metric], float)
+        color = f"C{i}"
+        for seed_vals in vals:
+            ax.plot(v, seed_vals, color=color, alpha=0.25, lw=0.8)
+        ax.plot(v, vals.mean(0), color=color, lw=2, label=n)
+    ax.plot(v, results["controller"][metric], "k--", lw=2, label="Controller")
+    if metric == "tracking_error":
+        ax.plot(v, results["full_torque_bound"], "k:", lw=2, label="full-torque bound")
+    ax.set_xlabel("commanded speed v_cmd (m/s)")
+    ax.set_ylabel({"tracking_error": "tracking error (m/s)",
+                   "smoothness": "smoothness (N²m²)"}.get(metric, metric))
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def training_curves(results: dict[str, Any], out: Path, names: list[str], path: Path,
+                    kind: str) -> None:
+    """kind='torque': per-wheel mean torque; kind='reward': shaped vs true reward per step."""
+    names = _learners(names)
+    fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.3 * len(names)), squeeze=False,
+                             sharex=True)
+    for ax, n in zip(axes[:, 0], names):
+        r = results["variants"][n]
+        hist = history(out / r["run_dir"] / "metrics.csv", max(r["agents"]) + 1)
+        mine = [hist[j] for j in r["agents"]]
+        x = mine[0]["episodes"]
+        keys = ([f"torque_{w}" for w in WHEELS] if kind == "torque"
+                else ["reward_true", "reward_shaped"])
+        for i, k in enumerate(keys):
+            y = np.mean([h[k] for h in mine], axis=0)
+            ax.plot(x, y, color=f"C{i}", label=k.replace("torque_", "wheel "))
+        ax.set_title(n, fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.set_ylabel("N·m" if kind == "torque" else "reward / step")
+    axes[0, 0].legend(fontsize=7, ncol=4)
+    axes[-1, 0].set_xlabel("training episodes (all envs)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def grid_figures(results: dict[str, Any], tables: dict[str, list[str]], out: Path) -> list[Path]:
+    """All PNGs of a grid: per table, error and smoothness curves; torque and reward curves."""
+    made = []
+    for table, names in tables.items():
+        tag = table.replace(".", "_")
+        for metric in ("tracking_error", "smoothness"):
+            p = out / f"table{tag}_{metric}.png"
+            speed_curves(results, names, metric, p)
+            made.append(p)
+        for kind in ("torque", "reward"):
+            p = out / f"table{tag}_{kind}_training.png"
+            training_curves(results, out, names, p, kind)
+            made.append(p)
+    return made
