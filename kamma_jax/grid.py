@@ -121,10 +121,22 @@ def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bo
                 "stability": {"per_seed": grades,
                               "grade": max(grades, key=GRADE_ORDER.index)}}
     results["wall_s"] = time.perf_counter() - t0
+    results["device"] = device_summary()
     (out / "results.json").write_text(json.dumps(_jsonable(results), indent=1))
     (out / "tables.md").write_text(tables_md(results, grid.tables))
     plots.grid_figures(results, grid.tables, out)
     return results
+
+
+def device_summary() -> dict[str, Any]:
+    """The device and its peak memory so far (None where the backend keeps no statistics)."""
+    import jax
+
+    dev = jax.devices()[0]
+    stats = dev.memory_stats() or {}
+    peak = stats.get("peak_bytes_in_use")
+    return {"device": f"{dev.platform}:{dev.device_kind}", "count": jax.device_count(),
+            "peak_memory_gib": peak / 2**30 if peak else None}
 
 
 def _row(name: str, r: dict[str, Any], bound: np.ndarray, ctrl: np.ndarray) -> str:
@@ -135,7 +147,7 @@ def _row(name: str, r: dict[str, Any], bound: np.ndarray, ctrl: np.ndarray) -> s
     conv_s = f"{np.mean(conv):.0f}" if conv else "—"
     if len(conv) < len(r.get("convergence_episode", [])):
         conv_s += f" ({len(r['convergence_episode']) - len(conv)} n/c)"
-    return (f"| {name} | {te.mean():.3f} ± {te.std():.3f} | {sm.mean():.2f} ± {sm.std():.2f} | "
+    return (f"| {name} | {te.mean():.3f} ± {te.std():.3f} | {sm.mean():.3g} ± {sm.std():.3g} | "
             f"{conv_s} | {r.get('stability', {}).get('grade', '—')} | "
             f"{te.mean() / bound.mean():.2f} | {te.mean() / ctrl.mean():.2f} | "
             f"{ss.mean():.3f} |")
