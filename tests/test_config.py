@@ -1,0 +1,110 @@
+"""Config loading and validation: every rule has a test, every field is documented."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import train
+from kamma_jax import config as C
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.parametrize("data, message", [
+    ({"agent": {"algo": "sac"}}, "agent.algo must be one of ddpg, ka-ddpg, kamma, kamma-il"),
+    ({"curriculum": {"kind": "xx"}}, "curriculum.kind must be one of none, gv, bd"),
+    ({"schedule": {"kind": "cosine"}}, "schedule.kind must be one of"),
+    ({"agent": {"guide_norm": "l1"}}, "agent.guide_norm"),
+    ({"agent": {"batch_size": 0}}, "agent.batch_size must be a positive number"),
+    ({"agent": {"batch_size": 100, "replay_capacity": 50}},
+     r"agent.batch_size \(100\) must not exceed agent.replay_capacity \(50\)"),
+    ({"agent": {"hidden": [64, -1]}}, "agent.hidden"),
+    ({"agent": {"tau": 1.5}}, "agent.tau"),
+    ({"agent": {"noise_std": -0.1}}, "agent.noise_std"),
+    ({"agent": {"updates_per_step": 0}}, "agent.updates_per_step"),
+    ({"train": {"num_envs": 0}}, "train.num_envs must be a positive number"),
+    ({"train": {"episodes": -5}}, "train.episodes"),
+    ({"train": {"num_seeds": 0}}, "train.num_seeds"),
+    ({"train": {"seed": -1}}, "train.seed"),
+    ({"train": {"chunk_iterations": 0}}, "train.chunk_iterations"),
+    ({"schedule": {"decay_steps": 0}}, "schedule.decay_steps"),
+    ({"curriculum": {"v_low": 2.0, "v_high": 1.0}}, "curriculum.v_low"),
+    ({"curriculum": {"gv_stages": -1}}, "curriculum.gv_stages"),
+    ({"curriculum": {"v_low": 0.5}}, "must lie inside the task range"),
+    ({"task": {"action_dim": 3}}, "task.action_dim must be 1, 2 or 4"),
+    ({"robot": {"physics_hz": 605}}, r"robot.physics_hz \(605\) must be a multiple"),
+    ({"robot": {"torque_min": 3.0}}, "robot.torque_min"),
+    ({"agent": {"batchsize": 5}}, "unknown config key.*agent.batchsize"),
+    ({"trian": {}}, "unknown config key.*trian"),
+    ({"agent": {"batch_size": "big"}}, "agent.batch_size must be of type int"),
+    ({"agent": {"actor_lr": True}}, "agent.actor_lr must be of type float"),
+    ({"agent": {"hidden": 512}}, "agent.hidden must be a list"),
+    ({"agent": 3}, "agent. must be a mapping"),
+])
+def test_invalid_configs_name_the_value(data, message):
+    with pytest.raises(ValueError, match=message):
+        C.from_dict(data)
+
+
+def test_every_field_is_documented():
+    helps = C.field_help()
+    assert len(helps) > 60
+    assert not [k for k, v in helps.items() if len(v) < 10]
+
+
+def test_every_cli_flag_maps_to_one_field():
+    helps = C.field_help()
+    assert all(field in helps for field, _ in train.FLAGS.values())
+    assert len({f for f, _ in train.FLAGS.values()}) == len(train.FLAGS)
+
+
+def test_cli_resolution_and_overrides():
+    args = train.parser().parse_args(["--algo", "ka-ddpg", "--curriculum", "gv", "--num-envs",
+                                      "64", "--action-dim", "2", "--set", "agent.tau=0.02"])
+    cfg = train.resolve(args)
+    assert (cfg.agent.algo, cfg.curriculum.kind, cfg.train.num_envs, cfg.task.action_dim,
+            cfg.agent.tau, cfg.name) == ("ka-ddpg", "gv", 64, 2, 0.02, "ka-ddpg-gv")
+    with pytest.raises(ValueError, match="unknown config key 'agent.taux'"):
+        train.resolve(train.parser().parse_args(["--set", "agent.taux=1"]))
+    with pytest.raises(ValueError, match="--set expects field=value"):
+        train.resolve(train.parser().parse_args(["--set", "agent.tau"]))
+
+
+def test_cli_rejects_bad_values_before_compiling():
+    out = subprocess.run([sys.executable, "train.py", "--num-envs", "0"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "train.num_envs must be a positive number" in out.stderr
+    out = subprocess.run([sys.executable, "train.py", "--algo", "sac"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "invalid choice: 'sac'" in out.stderr
+    out = subprocess.run([sys.executable, "train.py", "--help"], cwd=ROOT, capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0 and "[agent.replay_capacity]" in out.stdout
+
+
+def test_every_config_file_loads_and_round_trips(tmp_path):
+    files = sorted((ROOT / "configs").glob("*.yaml"))
+    assert len(files) >= 9
+    for f in files:
+        cfg = C.load(f)
+        C.save(cfg, tmp_path / "x.yaml")
+        assert C.load(tmp_path / "x.yaml") == cfg
+    assert C.load(ROOT / "configs/kamma-gv-fifo.yaml").agent.replay_capacity == 10_000
+
+
+def test_resume_diff_names_fields():
+    a = C.ExperimentConfig()
+    b = C.override(a, ["agent.tau=0.5", "train.num_envs=8"])
+    assert C.differing_fields(a, b) == ["agent.tau", "train.num_envs"]
+
+
+def test_total_iterations_round_to_whole_chunks():
+    cfg = C.from_dict({"train": {"num_envs": 256, "episodes": 5000, "chunk_iterations": 100}})
+    # ceil(5000 * 100 / 256) = 1954 -> 20 chunks of 100.
+    assert cfg.total_iterations == 2000 and cfg.chunk_iterations == 100
+    small = C.from_dict({"train": {"num_envs": 4, "episodes": 2, "chunk_iterations": 100}})
+    assert small.total_iterations == 50 and small.chunk_iterations == 50

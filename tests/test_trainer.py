@@ -1,0 +1,114 @@
+"""The compiled training iteration on a tiny batch: seeds, determinism, retracing, stored data."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from kamma_jax.trainer import AgentSpec, stack_specs
+from tests.conftest import with_algo
+
+
+@pytest.fixture(scope="module")
+def three_seeds(tiny_trainer, tiny_cfg):
+    specs = stack_specs([AgentSpec.from_config(tiny_cfg, s) for s in (1, 2, 3)])
+    state = tiny_trainer.init(specs)
+    summaries = []
+    for _ in range(4):
+        state, m = tiny_trainer.run_chunk(state, specs, 25)
+        summaries.append(jax.device_get(m))
+    return specs, state, summaries
+
+
+def leaves(tree):
+    return [np.asarray(x) for x in jax.tree.leaves(tree)]
+
+
+def test_three_seeds_are_three_different_agents(three_seeds):
+    _, state, _ = three_seeds
+    kernel = np.asarray(jax.tree.leaves(state.agent.actor)[0])
+    assert kernel.shape[0] == 3
+    assert not np.allclose(kernel[0], kernel[1]) and not np.allclose(kernel[1], kernel[2])
+    assert not np.allclose(np.asarray(state.env_state.obs[0]), np.asarray(state.env_state.obs[1]))
+
+
+def test_no_retrace_after_the_first_chunk(three_seeds, tiny_trainer):
+    assert tiny_trainer.run_chunk._cache_size() == 1
+
+
+def test_counters_and_updates(three_seeds, tiny_cfg):
+    _, state, summaries = three_seeds
+    # 4 chunks x 25 iterations x 4 envs = 400 env steps per agent: each env ends one episode.
+    np.testing.assert_array_equal(np.asarray(state.env_steps), [400] * 3)
+    np.testing.assert_array_equal(np.asarray(state.episodes), [4] * 3)
+    np.testing.assert_array_equal(np.asarray(state.replay.count), [400] * 3)
+    assert [int(s["episodes_finished"][0]) for s in summaries] == [0, 0, 0, 4]
+    # Every env was reset at step 100: their step counters restart from zero.
+    np.testing.assert_array_equal(np.asarray(state.env_state.info["steps"]), 0)
+    # Updates start once 64 transitions are stored: after iteration 16 (16 x 4 = 64).
+    assert int(summaries[0]["updates_done"][0]) == (25 - 15) * 2
+    assert all(bool(x) for x in summaries[-1]["params_finite"])
+
+
+def test_same_seed_gives_identical_results(tiny_trainer, tiny_cfg, three_seeds):
+    specs = stack_specs([AgentSpec.from_config(tiny_cfg, s) for s in (1, 2, 3)])
+    state = tiny_trainer.init(specs)
+    for _ in range(4):
+        state, _ = tiny_trainer.run_chunk(state, specs, 25)
+    for a, b in zip(leaves(state.agent), leaves(three_seeds[1].agent)):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.fixture(scope="module")
+def mixed_pack(tiny_trainer, tiny_cfg):
+    """KAMMA and KAMMA-IL at p = 1 then p = 0.5, packed in the same compiled program."""
+    import dataclasses
+
+    def spec(algo, decay):
+        cfg = with_algo(tiny_cfg, algo)
+        cfg = dataclasses.replace(cfg, schedule=dataclasses.replace(cfg.schedule,
+                                                                    decay_steps=decay))
+        return AgentSpec.from_config(cfg, 5)
+
+    specs = stack_specs([spec("kamma", 10**9), spec("kamma-il", 200), spec("ka-ddpg", 200)])
+    state = tiny_trainer.init(specs)
+    state, _ = tiny_trainer.run_chunk(state, specs, 25)
+    return specs, state
+
+
+def expert_u(env, obs):
+    return 0.5 * (jax.vmap(env.expert_action)(jnp.asarray(obs)) + 1.0)
+
+
+def test_stored_actions_are_the_applied_ones(mixed_pack, tiny_trainer):
+    _, state = mixed_pack
+    data = jax.tree.map(lambda x: np.asarray(x[0, :100]), state.replay.data)
+    # KAMMA with p = 1 for the whole run: the expert applied every action.
+    np.testing.assert_allclose(data.action, expert_u(tiny_trainer.env, data.obs), atol=1e-5)
+
+
+def test_kamma_il_stores_only_the_guiding_reward(mixed_pack, tiny_trainer):
+    _, state = mixed_pack
+    data = jax.tree.map(lambda x: np.asarray(x[1, :100]), state.replay.data)
+    guide = -np.linalg.norm(data.action - expert_u(tiny_trainer.env, data.obs), axis=-1)
+    np.testing.assert_allclose(data.reward, guide, atol=1e-5)
+    # The expert acted in about p of the steps (p falls from 1 to 0.5 over these 100 steps),
+    # and the agent in the rest, so the guiding reward is sometimes non-zero.
+    assert np.mean(guide == 0) > 0.5 and np.mean(guide < 0) > 0.05
+
+
+def test_ka_ddpg_applies_blend(mixed_pack, tiny_trainer):
+    _, state = mixed_pack
+    data = jax.tree.map(lambda x: np.asarray(x[2, :4]), state.replay.data)
+    # At the very first step p = 1 exactly: the blend is all expert.
+    np.testing.assert_allclose(data.action, expert_u(tiny_trainer.env, data.obs), atol=1e-5)
+
+
+def test_trainer_refuses_an_env_without_four_wheel_actions(tiny_cfg):
+    from envs import SkidSteerEnv, TaskParams
+    from kamma_jax.trainer import Trainer
+
+    with pytest.raises(ValueError, match="takes 2 action dimensions"):
+        Trainer(SkidSteerEnv(task=TaskParams(action_dim=2)), tiny_cfg)
