@@ -1,0 +1,104 @@
+"""Calibration numbers for envs/PHYSICS.md: acceleration against the analytic value, solver and
+wheel-shape accuracy, the expert and the full-torque bound on the SPEC §7 ramp, sim speed.
+
+    python -m envs.calibrate
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from envs import RobotParams, SkidSteerEnv, TaskParams, full_torque_bound
+
+
+def speeds_under(env: SkidSteerEnv, policy, command: float, steps: int):
+    """Speeds and torques of one episode from rest under `policy(obs)`."""
+    state = env.reset_to(jax.random.PRNGKey(0), jnp.array([command, 0.0]))
+
+    def step(s, _):
+        s = env.step(s, policy(s.obs))
+        return s, (s.info["speed"], s.info["torques"], s.info["yaw_rate"])
+
+    return jax.lax.scan(step, state, None, length=steps)[1]
+
+
+def analytic_speed(p: RobotParams, torque: float, t: np.ndarray) -> np.ndarray:
+    m_eff = p.mass + 4 * p.wheel_inertia / p.wheel_radius**2
+    force, k = 4 * torque / p.wheel_radius, 4 * p.wheel_damping / p.wheel_radius**2
+    if k == 0:
+        return force / m_eff * t
+    return force / k * (1 - np.exp(-k * t / m_eff))
+
+
+def main() -> None:
+    p = RobotParams()
+    env = SkidSteerEnv(p, TaskParams(action_dim=4))
+    t = 0.1 * np.arange(1, 101)
+    half = jax.jit(lambda: speeds_under(env, lambda o: jnp.zeros(4), 1.5, 100))
+    v_half = np.asarray(half()[0])
+    print("## Acceleration at 1.5 N m on every wheel")
+    m_eff = p.mass + 4 * p.wheel_inertia / p.wheel_radius**2
+    print(f"lossless analytic 4 tau / R / (m + 4 j / R^2) = {4 * 1.5 / p.wheel_radius / m_eff:.4f}"
+          f" m/s^2 (m_eff = {m_eff:.1f} kg)")
+    for sec in (1, 2, 5, 10):
+        i = int(sec * 10) - 1
+        print(f"v({sec} s): measured {v_half[i]:.4f}, analytic with damping "
+              f"{analytic_speed(p, 1.5, t)[i]:.4f} m/s, ratio {v_half[i] / analytic_speed(p, 1.5, t)[i]:.4f}")
+    print(f"mean acceleration over the first 2 s: measured {v_half[19] / 2:.4f} m/s^2, analytic "
+          f"{analytic_speed(p, 1.5, t)[19] / 2:.4f} m/s^2")
+    hold = p.wheel_damping * 2.0 / p.wheel_radius
+    print(f"torque per wheel holding 2.0 m/s: c v / R = {hold:.3f} N m")
+
+    print("\n## Solver and wheel shape: max |v - v_ref| over a full-torque episode and under the expert")
+    ref_env = SkidSteerEnv(dataclasses.replace(p, solver_iterations=100, ls_iterations=50),
+                           TaskParams(action_dim=4))
+    for name, other in [("sphere 4/8 vs sphere 100/50 (MuJoCo default)", ref_env),
+                        ("cylinder 4/8 vs sphere 100/50", SkidSteerEnv(dataclasses.replace(
+                            p, wheel_geom="cylinder"), TaskParams(action_dim=4)))]:
+        diffs = []
+        for policy in (lambda e: (lambda o: jnp.ones(4)), lambda e: e.expert_action):
+            a = np.asarray(jax.jit(lambda: speeds_under(env, policy(env), 1.5, 100))()[0])
+            b = np.asarray(jax.jit(lambda o=other: speeds_under(o, policy(o), 1.5, 100))()[0])
+            if name.startswith("cylinder"):
+                a = np.asarray(jax.jit(lambda o=other: speeds_under(o, policy(o), 1.5, 100))()[0])
+                b = np.asarray(jax.jit(lambda: speeds_under(ref_env, policy(ref_env), 1.5, 100))()[0])
+            diffs.append(np.max(np.abs(a - b)))
+        print(f"{name}: full torque {diffs[0]:.2e} m/s, expert at 1.5 m/s {diffs[1]:.2e} m/s")
+
+    print("\n## Expert (Controller) and full-torque bound on the ramp linspace(1, 2, 50)")
+    cmds = np.linspace(1.0, 2.0, 50)
+    run = jax.jit(jax.vmap(lambda c: speeds_under(env, env.expert_action, c, 100)))
+    speeds, torques, yaw = (np.asarray(x) for x in run(jnp.asarray(cmds, jnp.float32)))
+    err = np.abs(cmds[:, None] - speeds)
+    smooth = np.sum(np.diff(torques, axis=1) ** 2, axis=-1).mean(1)
+    bound = np.asarray(jax.jit(lambda c: full_torque_bound(env, c))(jnp.asarray(cmds)))
+    print("| v_cmd | expert tracking error | expert smoothness | expert steady-state error (last 3 s) | full-torque bound |")
+    print("|---|---|---|---|---|")
+    for i, c in enumerate(cmds):
+        print(f"| {c:.3f} | {err[i].mean():.4f} | {smooth[i]:.4f} | {err[i, -30:].mean():.4f} | {bound[i]:.4f} |")
+    print(f"| mean | {err.mean():.4f} | {smooth.mean():.4f} | {err[:, -30:].mean():.4f} | {bound.mean():.4f} |")
+    print(f"max |yaw rate| under the expert: {np.abs(yaw).max():.2e} rad/s")
+
+    print("\n## Simulated speed over real time (this machine, one env and 256 envs)")
+    for n in (1, 256):
+        step = jax.jit(jax.vmap(env.step))
+        s = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), n))
+        a = jnp.zeros((n, 4))
+        s = step(s, a)
+        jax.block_until_ready(s.obs)
+        t0 = time.perf_counter()
+        for _ in range(20):
+            s = step(s, a)
+        jax.block_until_ready(s.obs)
+        sec = (time.perf_counter() - t0) / 20
+        print(f"{n} envs on {jax.devices()[0].device_kind}: {sec * 1e3:.1f} ms per 0.1 s control "
+              f"step -> {n * 0.1 / sec:,.0f}x real time")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,109 @@
+"""Evaluation metrics on hand-made trajectories, the reference rows, the grid and the notebook."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kamma_jax.evaluate import convergence, episode_metrics, reference_rows
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_metrics_on_a_hand_made_trajectory():
+    dt = 0.1
+    # 40 steps: speed 0.04, 0.08, ... 1.0 over 25 steps, then holds 1.0; command 1.0.
+    speeds = np.concatenate([0.04 * np.arange(1, 26), np.ones(15)])[None]
+    torques = np.zeros((1, 40, 4))
+    torques[0, 25:, :] = 1.0  # one jump of 1 N m on four wheels: sum of squares 4, once
+    m = episode_metrics(speeds, torques, np.array([1.0]), dt)
+    # errors 1 - 0.04 k, k = 1..25: sum 25 - 0.04 * 325 = 12, over 40 steps.
+    np.testing.assert_allclose(m["tracking_error"], [12 / 40])
+    np.testing.assert_allclose(m["smoothness"], [4.0 / 39])
+    # last 3 s = last 30 steps: k = 11..25 give 15 - 0.04 * 270 = 4.2, the rest 0.
+    np.testing.assert_allclose(m["steady_state_error"], [4.2 / 30])
+    # within 5 % (speed >= 0.95) first at k = 24: t = 2.4 s.
+    np.testing.assert_allclose(m["rise_time"], [2.4])
+    never = episode_metrics(np.full((1, 40), 0.5), torques, np.array([1.0]), dt)
+    assert np.isnan(never["rise_time"][0])
+    np.testing.assert_allclose(never["steady_state_error"], [0.5])
+
+
+def test_convergence_rule_on_hand_made_curves():
+    episodes = np.arange(1, 11) * 100
+    curve = np.array([-10, -8, -6, -4, -2, -1, -1, -1, -1, -1.0])
+    # final -1, range 9, band 0.9: inside from chunk 5 (index 5 -> episode 600).
+    c = convergence(curve, episodes)
+    assert c["episode"] == 600 and c["grade"] == "stable"
+    late = np.array([-10, -10, -10, -10, -10, -10, -10, -10, -10, -1.0])
+    assert convergence(late, episodes)["grade"] == "late"
+    noisy = np.array([-1, -1, -1, -1, -1, -1, -1, -1, -1, -10.0] * 2)
+    assert convergence(noisy, np.arange(1, 21))["grade"] == "unstable"
+
+
+def test_full_torque_bound_never_above_the_controller(env):
+    refs = reference_rows(env, 100)
+    bound = np.asarray(refs["full_torque_bound"])
+    ctrl = refs["controller"]["tracking_error"]
+    assert bound.shape == (50,) and np.all(bound <= ctrl + 1e-6)
+    # Bound at 1.0 m/s: from the analytic full-torque run-up (SPEC §2: about 0.33 on average).
+    assert 0.3 < bound.mean() < 0.35
+
+
+@pytest.fixture(scope="module")
+def tiny_grid(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("grid")
+    res = subprocess.run([sys.executable, "-m", "kamma_jax.grid", "tiny", "--out", str(out),
+                          "--no-progress"], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    return out
+
+
+def test_grid_writes_every_file(tiny_grid):
+    for name in ("results.json", "tables.md", "table5_2_tracking_error.png",
+                 "table5_2_smoothness.png", "table5_2_torque_training.png",
+                 "table5_2_reward_training.png"):
+        assert (tiny_grid / name).is_file() and (tiny_grid / name).stat().st_size > 100, name
+    tables = (tiny_grid / "tables.md").read_text()
+    assert "| kamma |" in tables and "| kamma-il |" in tables and "| Controller |" in tables
+
+
+def test_eval_json_schema(tiny_grid):
+    run_dir = next((tiny_grid / "runs").iterdir())
+    ev = json.loads((run_dir / "eval.json").read_text())
+    n = len(ev["labels"])
+    assert n == 2 and len(ev["commands"]) == 50
+    np.testing.assert_allclose(ev["commands"], np.linspace(1, 2, 50))
+    for key in ("tracking_error", "smoothness", "steady_state_error", "rise_time"):
+        assert np.shape(ev[key]) == (n, 50), key
+        assert np.shape(ev["controller"][key]) == (n, 50), key
+    assert len(ev["full_torque_bound"]) == 50
+    assert len(ev["convergence_episode"]) == n
+    assert set(ev["stability"]) >= {"per_seed", "grade", "rule"}
+    res = json.loads((tiny_grid / "results.json").read_text())
+    assert set(res["variants"]) == {"kamma", "kamma-il"}
+
+
+def test_notebook_executes(tiny_grid):
+    import nbformat
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(ROOT / "notebooks" / "ablations.ipynb", as_version=4)
+    os.environ["KAMMA_RESULTS"] = str(tiny_grid)
+    os.environ["KAMMA_ROOT"] = str(ROOT)
+    os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT),
+                                                            os.environ.get("PYTHONPATH")]))
+    try:
+        NotebookClient(nb, timeout=600, kernel_name="python3",
+                       resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()
+    finally:
+        os.environ.pop("KAMMA_RESULTS")
+    outputs = "".join(str(o) for c in nb.cells if c.cell_type == "code" for o in c.outputs)
+    assert "kamma-il" in outputs and "Tracking error" in outputs
+    assert (tiny_grid.parent / (tiny_grid.name + "-decay200") / "results.json").is_file()
