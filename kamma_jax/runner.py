@@ -15,6 +15,7 @@ from typing import Any
 import jax
 import numpy as np
 import yaml
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from tqdm import tqdm
 
 from envs import SkidSteerEnv
@@ -98,6 +99,28 @@ def build_pack(variants: list[Variant]) -> Pack:
             specs.append(AgentSpec.from_config(v.cfg, s))
             labels.append(f"{v.name}/seed{s}")
     return Pack(variants, env, trainer, stack_specs(specs), labels)
+
+
+def agent_mesh(num_agents: int) -> Mesh | None:
+    """A 1-D mesh over all devices (all hosts under jax.distributed) for the agent axis, or None
+    on one device or when the agents do not split evenly over the devices."""
+    devices = jax.devices()
+    if len(devices) == 1:
+        return None
+    if num_agents % len(devices):
+        tqdm.write(f"note: {num_agents} agents do not split evenly over {len(devices)} devices; "
+                   "running on the first device only")
+        return None
+    return Mesh(np.array(devices), ("agents",))
+
+
+def shard_agents(tree: Any, mesh: Mesh | None) -> Any:
+    """Place every leaf's leading (agent) axis across the mesh; agents never communicate, so
+    the compiled program runs each device's agents independently."""
+    if mesh is None:
+        return tree
+    sharding = NamedSharding(mesh, PartitionSpec("agents"))
+    return jax.device_put(tree, sharding)
 
 
 def _variants_dump(variants: list[Variant]) -> list[dict[str, Any]]:
@@ -186,6 +209,8 @@ def train(variants: list[Variant], run_dir: str | Path, resume: bool = False,
         shutil.rmtree(run_dir)
     pack = build_pack(variants)
     cfg = pack.cfg
+    mesh = agent_mesh(len(pack.labels))
+    pack.specs = shard_agents(pack.specs, mesh)
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "variants.yaml").write_text(yaml.safe_dump(_variants_dump(variants),
                                                           sort_keys=False))
@@ -195,12 +220,12 @@ def train(variants: list[Variant], run_dir: str | Path, resume: bool = False,
     L = cfg.chunk_iterations
     n_chunks = cfg.total_iterations // L
     t_start = time.perf_counter()
-    state = pack.trainer.init(pack.specs)
+    state = shard_agents(pack.trainer.init(pack.specs), mesh)
     start_chunk = 0
     if resume:
         start_chunk = mngr.latest_step()
         meta = checkpointing.read_meta(mngr, start_chunk)
-        state = checkpointing.restore(mngr, start_chunk, state)
+        state = shard_agents(checkpointing.restore(mngr, start_chunk, state), mesh)
         elapsed_before = meta.get("train_seconds", 0.0)
     else:
         elapsed_before = 0.0
@@ -236,7 +261,7 @@ def train(variants: list[Variant], run_dir: str | Path, resume: bool = False,
                 keep = (f"last good checkpoint: {run_dir}/checkpoints/{last} (iteration {last * L})"
                         if last is not None else "no checkpoint was written before it")
                 raise DivergenceError(f"training diverged: {problem}; {keep}")
-            state = new_state
+            state = shard_agents(new_state, mesh)  # a no-op but for zero-size MJX fields
             log.write(chunk + 1, summary, {"wall_s": round(dt, 4),
                                            "env_steps_per_s": env_steps_per_chunk / dt})
             last_summary = summary
@@ -266,7 +291,8 @@ def train(variants: list[Variant], run_dir: str | Path, resume: bool = False,
         "env_steps_per_s": (env_steps_per_chunk * (n_chunks - start_chunk) / train_s
                             if train_s else None),
         "wall_s_this_session": time.perf_counter() - t_start,
-        "device": str(jax.devices()[0].device_kind),
+        "device": str(jax.devices()[0].device_kind), "devices": jax.device_count(),
+        "sharded_over_devices": mesh is not None,
         "final": {k: np.asarray(v).tolist() for k, v in last_summary.items()
                   if k not in ("first_nonfinite",)},
     }
