@@ -1,5 +1,6 @@
 """Calibration numbers for envs/PHYSICS.md: acceleration against the analytic value, solver and
-wheel-shape accuracy, the expert and the full-torque bound on the SPEC §7 ramp, sim speed.
+wheel-shape accuracy, the expert and the full-torque bound on the SPEC §7 ramp,
+(simulated speed-up over real time comes from benchmarks/env_throughput.py).
 
     python -m envs.calibrate
 """
@@ -7,7 +8,6 @@ wheel-shape accuracy, the expert and the full-torque bound on the SPEC §7 ramp,
 from __future__ import annotations
 
 import dataclasses
-import time
 
 import jax
 import jax.numpy as jnp
@@ -54,21 +54,19 @@ def main() -> None:
     hold = p.wheel_damping * 2.0 / p.wheel_radius
     print(f"torque per wheel holding 2.0 m/s: c v / R = {hold:.3f} N m")
 
-    print("\n## Solver and wheel shape: max |v - v_ref| over a full-torque episode and under the expert")
-    ref_env = SkidSteerEnv(dataclasses.replace(p, solver_iterations=100, ls_iterations=50),
-                           TaskParams(action_dim=4))
-    for name, other in [("sphere 4/8 vs sphere 100/50 (MuJoCo default)", ref_env),
-                        ("cylinder 4/8 vs sphere 100/50", SkidSteerEnv(dataclasses.replace(
-                            p, wheel_geom="cylinder"), TaskParams(action_dim=4)))]:
-        diffs = []
-        for policy in (lambda e: (lambda o: jnp.ones(4)), lambda e: e.expert_action):
-            a = np.asarray(jax.jit(lambda: speeds_under(env, policy(env), 1.5, 100))()[0])
-            b = np.asarray(jax.jit(lambda o=other: speeds_under(o, policy(o), 1.5, 100))()[0])
-            if name.startswith("cylinder"):
-                a = np.asarray(jax.jit(lambda o=other: speeds_under(o, policy(o), 1.5, 100))()[0])
-                b = np.asarray(jax.jit(lambda: speeds_under(ref_env, policy(ref_env), 1.5, 100))()[0])
-            diffs.append(np.max(np.abs(a - b)))
-        print(f"{name}: full torque {diffs[0]:.2e} m/s, expert at 1.5 m/s {diffs[1]:.2e} m/s")
+    print("\n## Solver and wheel shape: max |v - v_ref| over an episode, full torque and expert")
+    ref = SkidSteerEnv(dataclasses.replace(p, solver_iterations=100, ls_iterations=50),
+                       TaskParams(action_dim=4))
+    cyl = SkidSteerEnv(dataclasses.replace(p, wheel_geom="cylinder"), TaskParams(action_dim=4))
+
+    def episode(e: SkidSteerEnv, full: bool) -> np.ndarray:
+        policy = (lambda o: jnp.ones(4)) if full else e.expert_action
+        return np.asarray(jax.jit(lambda: speeds_under(e, policy, 1.5, 100))()[0])
+
+    for name, e in (("sphere 4/8 vs sphere 100/50 (MuJoCo default)", env),
+                    ("cylinder 4/8 vs sphere 100/50", cyl)):
+        d = [np.max(np.abs(episode(e, full) - episode(ref, full))) for full in (True, False)]
+        print(f"{name}: full torque {d[0]:.2e} m/s, expert at 1.5 m/s {d[1]:.2e} m/s")
 
     print("\n## Expert (Controller) and full-torque bound on the ramp linspace(1, 2, 50)")
     cmds = np.linspace(1.0, 2.0, 50)
@@ -77,27 +75,15 @@ def main() -> None:
     err = np.abs(cmds[:, None] - speeds)
     smooth = np.sum(np.diff(torques, axis=1) ** 2, axis=-1).mean(1)
     bound = np.asarray(jax.jit(lambda c: full_torque_bound(env, c))(jnp.asarray(cmds)))
-    print("| v_cmd | expert tracking error | expert smoothness | expert steady-state error (last 3 s) | full-torque bound |")
+    print("| v_cmd | expert tracking error | expert smoothness | "
+          "expert steady-state error (last 3 s) | full-torque bound |")
     print("|---|---|---|---|---|")
     for i, c in enumerate(cmds):
-        print(f"| {c:.3f} | {err[i].mean():.4f} | {smooth[i]:.4f} | {err[i, -30:].mean():.4f} | {bound[i]:.4f} |")
-    print(f"| mean | {err.mean():.4f} | {smooth.mean():.4f} | {err[:, -30:].mean():.4f} | {bound.mean():.4f} |")
+        print(f"| {c:.3f} | {err[i].mean():.4f} | {smooth[i]:.4f} | {err[i, -30:].mean():.4f} | "
+              f"{bound[i]:.4f} |")
+    print(f"| mean | {err.mean():.4f} | {smooth.mean():.4f} | {err[:, -30:].mean():.4f} | "
+          f"{bound.mean():.4f} |")
     print(f"max |yaw rate| under the expert: {np.abs(yaw).max():.2e} rad/s")
-
-    print("\n## Simulated speed over real time (this machine, one env and 256 envs)")
-    for n in (1, 256):
-        step = jax.jit(jax.vmap(env.step))
-        s = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), n))
-        a = jnp.zeros((n, 4))
-        s = step(s, a)
-        jax.block_until_ready(s.obs)
-        t0 = time.perf_counter()
-        for _ in range(20):
-            s = step(s, a)
-        jax.block_until_ready(s.obs)
-        sec = (time.perf_counter() - t0) / 20
-        print(f"{n} envs on {jax.devices()[0].device_kind}: {sec * 1e3:.1f} ms per 0.1 s control "
-              f"step -> {n * 0.1 / sec:,.0f}x real time")
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ import numpy as np
 import yaml
 
 from kamma_jax import config as C
-from kamma_jax.evaluate import METRICS, STABILITY_RULE, GRADE_ORDER, _jsonable
+from kamma_jax.evaluate import GRADE_ORDER, METRICS, STABILITY_RULE, _jsonable
 
 CONTROLLER = "controller"
 

@@ -49,7 +49,7 @@ def training_curves(results: dict[str, Any], out: Path, names: list[str], path: 
     names = _learners(names)
     fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.3 * len(names)), squeeze=False,
                              sharex=True)
-    for ax, n in zip(axes[:, 0], names):
+    for ax, n in zip(axes[:, 0], names, strict=True):
         r = results["variants"][n]
         hist = history(out / r["run_dir"] / "metrics.csv", max(r["agents"]) + 1)
         mine = [hist[j] for j in r["agents"]]

@@ -141,7 +141,7 @@ def _check_resume(saved: list[Variant], wanted: list[Variant]) -> None:
     if [v.name for v in saved] != [v.name for v in wanted] or [v.seeds for v in saved] != [
             v.seeds for v in wanted]:
         raise RunError("resume: the variants or seeds differ from the saved run")
-    for s, w in zip(saved, wanted):
+    for s, w in zip(saved, wanted, strict=True):
         diff = [f for f in C.differing_fields(s.cfg, w.cfg) if f != "train.episodes"]
         if diff:
             raise RunError(f"resume: config differs from the saved run in {', '.join(diff)}; "

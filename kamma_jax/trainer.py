@@ -81,7 +81,8 @@ class AgentSpec:
         return cls(learners.Rule.from_algo(cfg.agent.algo, cfg.agent.guide_norm),
                    schedules.Schedule.from_config(cfg.schedule),
                    curricula.Curriculum.from_config(cfg.curriculum), f(cfg.task.omega_cmd),
-                   *action_maps(cfg.task.action_dim), jnp.asarray(cfg.agent.replay_capacity, jnp.int32), f(cfg.agent.noise_std),
+                   *action_maps(cfg.task.action_dim),
+                   jnp.asarray(cfg.agent.replay_capacity, jnp.int32), f(cfg.agent.noise_std),
                    f(cfg.agent.gamma), f(cfg.agent.tau), jnp.asarray(seed, jnp.uint32))
 
 

@@ -10,8 +10,15 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from envs import (ENV_NAME, RobotParams, TaskParams, action_to_torques, expert_torques,
-                  full_torque_speeds, torques_to_action)
+from envs import (
+    ENV_NAME,
+    RobotParams,
+    TaskParams,
+    action_to_torques,
+    expert_torques,
+    full_torque_speeds,
+    torques_to_action,
+)
 from envs.skid_steer import reward_terms
 
 P = RobotParams()

@@ -68,7 +68,7 @@ def test_sigterm_then_resume_equals_uninterrupted(cfg_file, reference, tmp_path)
     assert not (run_dir / "policy").exists()  # it really stopped early
     out = run("--resume", str(run_dir))
     assert out.returncode == 0, out.stderr
-    for a, b in zip(jax.tree.leaves(policy(run_dir)), jax.tree.leaves(policy(reference))):
+    for a, b in zip(jax.tree.leaves(policy(run_dir)), jax.tree.leaves(policy(reference)), strict=True):
         np.testing.assert_array_equal(a, b)
     rows = (run_dir / "metrics.csv").read_text().splitlines()
     ref_rows = (reference / "metrics.csv").read_text().splitlines()

@@ -57,7 +57,7 @@ def test_same_seed_gives_identical_results(tiny_trainer, tiny_cfg, three_seeds):
     state = tiny_trainer.init(specs)
     for _ in range(4):
         state, _ = tiny_trainer.run_chunk(state, specs, 25)
-    for a, b in zip(leaves(state.agent), leaves(three_seeds[1].agent)):
+    for a, b in zip(leaves(state.agent), leaves(three_seeds[1].agent), strict=True):
         np.testing.assert_array_equal(a, b)
 
 
