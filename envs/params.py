@@ -6,9 +6,12 @@ import math
 from dataclasses import dataclass, field
 
 
-def _doc(text: str, **kw):
+def documented(text: str, **kw):
     """A dataclass field whose `help` metadata documents it (shown by `train.py --help`)."""
     return field(metadata={"help": text}, **kw)
+
+
+_doc = documented
 
 
 @dataclass(frozen=True)

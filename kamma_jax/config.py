@@ -5,23 +5,19 @@ from __future__ import annotations
 import dataclasses
 import math
 import typing
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from envs.params import RobotParams, TaskParams
+from envs.params import documented as _doc
 
 ALGOS = ("ddpg", "ka-ddpg", "kamma", "kamma-il")
 CURRICULA = ("none", "gv", "bd")
 SCHEDULES = ("linear", "exponential", "staged")
 GUIDE_NORMS = ("norm", "squared")
-
-
-def _doc(text: str, **kw):
-    """A dataclass field whose `help` metadata documents it."""
-    return field(metadata={"help": text}, **kw)
 
 
 def _positive(section: str, obj: Any, names: str) -> None:

@@ -15,11 +15,12 @@ from tests.conftest import with_algo
 def three_seeds(tiny_trainer, tiny_cfg):
     specs = stack_specs([AgentSpec.from_config(tiny_cfg, s) for s in (1, 2, 3)])
     state = tiny_trainer.init(specs)
-    summaries = []
+    summaries, cache_sizes = [], [tiny_trainer.run_chunk._cache_size()]
     for _ in range(4):
         state, m = tiny_trainer.run_chunk(state, specs, 25)
         summaries.append(jax.device_get(m))
-    return specs, state, summaries
+        cache_sizes.append(tiny_trainer.run_chunk._cache_size())
+    return specs, state, summaries, cache_sizes
 
 
 def leaves(tree):
@@ -27,19 +28,23 @@ def leaves(tree):
 
 
 def test_three_seeds_are_three_different_agents(three_seeds):
-    _, state, _ = three_seeds
+    _, state, _, _ = three_seeds
     kernel = np.asarray(jax.tree.leaves(state.agent.actor)[0])
     assert kernel.shape[0] == 3
     assert not np.allclose(kernel[0], kernel[1]) and not np.allclose(kernel[1], kernel[2])
     assert not np.allclose(np.asarray(state.env_state.obs[0]), np.asarray(state.env_state.obs[1]))
 
 
-def test_no_retrace_after_the_first_chunk(three_seeds, tiny_trainer):
-    assert tiny_trainer.run_chunk._cache_size() == 1
+def test_no_retrace_after_the_first_chunk(three_seeds):
+    # The first chunk compiles (one new cache entry, unless another test compiled this shape
+    # already); the next three reuse it.
+    sizes = three_seeds[3]
+    assert sizes[1] - sizes[0] <= 1 and sizes[1] >= 1
+    assert sizes[2:] == [sizes[1]] * 3
 
 
 def test_counters_and_updates(three_seeds, tiny_cfg):
-    _, state, summaries = three_seeds
+    _, state, summaries, _ = three_seeds
     # 4 chunks x 25 iterations x 4 envs = 400 env steps per agent: each env ends one episode.
     np.testing.assert_array_equal(np.asarray(state.env_steps), [400] * 3)
     np.testing.assert_array_equal(np.asarray(state.episodes), [4] * 3)
