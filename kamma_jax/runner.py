@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 import signal
 import time
 from dataclasses import dataclass
@@ -205,7 +206,6 @@ def train(variants: list[Variant], run_dir: str | Path, resume: bool = False,
         raise RunError(f"{run_dir} already holds a run; pass --resume to continue it or "
                        "--overwrite to replace it")
     elif overwrite and run_dir.exists():
-        import shutil
         shutil.rmtree(run_dir)
     pack = build_pack(variants)
     cfg = pack.cfg
