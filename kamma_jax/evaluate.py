@@ -129,11 +129,12 @@ STABILITY_RULE = (
 GRADE_ORDER = ("stable", "late", "unstable")
 
 
-def evaluate_run(run_dir: str | Path) -> dict[str, Any]:
-    """Evaluate a finished or checkpointed run directory and write eval.json there."""
+def evaluate_run(run_dir: str | Path, run: Any = None) -> dict[str, Any]:
+    """Evaluate a run directory (its latest checkpoint, or the in-memory `run` the trainer just
+    finished, a `runner.LoadedRun`) and write eval.json there."""
     from kamma_jax.runner import load_run  # the runner knows the run-directory layout
 
-    run = load_run(Path(run_dir))
+    run = run or load_run(Path(run_dir))
     env, trainer, params, specs, history = (run.env, run.trainer, run.actor_params, run.specs,
                                             run.history)
     steps = run.cfg.robot.episode_steps

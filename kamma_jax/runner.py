@@ -299,7 +299,9 @@ def train(variants: list[Variant], run_dir: str | Path, resume: bool = False,
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
     if cfg.train.evaluate:
         from kamma_jax.evaluate import evaluate_run
-        summary["eval"] = evaluate_run(run_dir)["summary"]
+        finished = LoadedRun(cfg, pack.env, pack.trainer, pack.specs, pack.labels,
+                             state.agent.actor, history(run_dir / "metrics.csv", agents))
+        summary["eval"] = evaluate_run(run_dir, finished)["summary"]
     return summary
 
 
