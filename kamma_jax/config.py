@@ -72,6 +72,10 @@ class AgentConfig:
         if self.batch_size > self.replay_capacity:
             raise ValueError(f"agent.batch_size ({self.batch_size}) must not exceed "
                              f"agent.replay_capacity ({self.replay_capacity})")
+        if self.learning_starts > self.replay_capacity:
+            raise ValueError(f"agent.learning_starts ({self.learning_starts}) must not exceed "
+                             f"agent.replay_capacity ({self.replay_capacity}): updates would never "
+                             "start")
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,8 @@ ROOT = Path(__file__).resolve().parent.parent
     ({"agent": {"batch_size": 0}}, "agent.batch_size must be a positive number"),
     ({"agent": {"batch_size": 100, "replay_capacity": 50}},
      r"agent.batch_size \(100\) must not exceed agent.replay_capacity \(50\)"),
+    ({"agent": {"learning_starts": 20000, "replay_capacity": 10000}},
+     r"agent.learning_starts \(20000\) must not exceed agent.replay_capacity \(10000\)"),
     ({"agent": {"hidden": [64, -1]}}, "agent.hidden"),
     ({"agent": {"tau": 1.5}}, "agent.tau"),
     ({"agent": {"noise_std": -0.1}}, "agent.noise_std"),
