@@ -177,8 +177,9 @@ class SkidSteerEnv(Env):
         terminated = (up_z < self.robot.flip_cos) | jnp.any(jnp.abs(xy) > self.robot.arena_half_size)
         truncated = (steps >= self.robot.episode_steps) & ~terminated
         done = (terminated | truncated).astype(jnp.float32)
-        metrics = {**terms, "speed": speed, "yaw_rate": yaw_rate, "abs_e_v": jnp.abs(e_v),
-                   "terminated": terminated.astype(jnp.float32)}
+        # Keep keys that brax wrappers add to the metrics (the pytree must not change shape).
+        metrics = {**state.metrics, **terms, "speed": speed, "yaw_rate": yaw_rate,
+                   "abs_e_v": jnp.abs(e_v), "terminated": terminated.astype(jnp.float32)}
         info = {**info, "speed": speed, "yaw_rate": yaw_rate, "torques": torques, "steps": steps,
                 "truncation": truncated.astype(jnp.float32), "rng": rng}
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done,

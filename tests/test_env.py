@@ -159,6 +159,9 @@ def test_registered_with_brax_and_wrappable():
     wrapped = brax.envs.training.wrap(env, episode_length=100)
     state = wrapped.reset(jax.random.split(jax.random.PRNGKey(0), 2))
     assert state.obs.shape == (2, 6)
+    # Brax's wrappers add metrics of their own; a step must keep the pytree's structure.
+    state = jax.jit(wrapped.step)(state, jnp.zeros((2, 2)))
+    assert state.obs.shape == (2, 6) and "reward_track" in state.metrics
 
 
 def test_observation_noise_changes_only_the_observation():
