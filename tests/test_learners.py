@@ -79,7 +79,8 @@ def test_action_maps_embed_and_project():
 
 
 def test_one_update_lowers_critic_loss_on_a_fixed_batch():
-    cfg = AgentConfig(hidden=(32, 32), batch_size=64, replay_capacity=64, critic_lr=1e-3)
+    cfg = AgentConfig(hidden=(32, 32), batch_size=64, replay_capacity=64, learning_starts=64,
+                      critic_lr=1e-3)
     ddpg = DDPG(cfg, 6, 4)
     agent = ddpg.init(jax.random.PRNGKey(0))
     k = jax.random.split(jax.random.PRNGKey(1), 4)
