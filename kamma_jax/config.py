@@ -163,17 +163,19 @@ class ExperimentConfig:
                 f"inside the task range [{self.task.v_cmd_low}, {self.task.v_cmd_high}]")
 
     @property
-    def total_iterations(self) -> int:
-        """Vectorised env steps: episodes x episode length over the env count, whole chunks."""
-        needed = math.ceil(self.train.episodes * self.robot.episode_steps / self.train.num_envs)
-        chunk = self.chunk_iterations
-        return math.ceil(needed / chunk) * chunk
+    def needed_iterations(self) -> int:
+        """Vectorised env steps that cover the episode budget: episodes x length / env count."""
+        return math.ceil(self.train.episodes * self.robot.episode_steps / self.train.num_envs)
 
     @property
     def chunk_iterations(self) -> int:
         """Iterations per compiled call, never more than the run needs."""
-        needed = math.ceil(self.train.episodes * self.robot.episode_steps / self.train.num_envs)
-        return min(self.train.chunk_iterations, needed)
+        return min(self.train.chunk_iterations, self.needed_iterations)
+
+    @property
+    def total_iterations(self) -> int:
+        """The needed iterations rounded up to whole chunks."""
+        return math.ceil(self.needed_iterations / self.chunk_iterations) * self.chunk_iterations
 
 
 SECTIONS = {f.name: f.type for f in dataclasses.fields(ExperimentConfig)}
