@@ -1,6 +1,9 @@
-"""The full-torque bound (SPEC §7): the lowest mean tracking error any admissible policy reaches."""
+"""Episodes from rest under a fixed policy, and the full-torque bound (SPEC §7): the lowest mean
+tracking error any admissible policy reaches."""
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -8,17 +11,25 @@ import jax.numpy as jnp
 from envs.skid_steer import SkidSteerEnv
 
 
-def full_torque_speeds(env: SkidSteerEnv) -> jax.Array:
-    """Forward speed after each control step of one episode at T_max on every wheel, from rest."""
-    state = env.reset_to(jax.random.PRNGKey(0), jnp.zeros(2))
-    full = jnp.ones(env.action_size)
+def episode_from_rest(env: SkidSteerEnv, policy: Callable[[jax.Array], jax.Array],
+                      command: jax.Array, steps: int) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """Speed (steps,), applied torques (steps, 4) and yaw rate (steps,) after each control step
+    of one episode from rest with speed command `command` (yaw 0); `policy` maps an observation
+    to the env's brax action. Pure: vmap it over commands or policies."""
+    state = env.reset_to(jax.random.PRNGKey(0), jnp.stack([jnp.asarray(command, jnp.float32),
+                                                           jnp.float32(0.0)]))
 
     def step(state, _):
-        state = env.step(state, full)
-        return state, state.info["speed"]
+        state = env.step(state, policy(state.obs))
+        return state, (state.info["speed"], state.info["torques"], state.info["yaw_rate"])
 
-    _, speeds = jax.lax.scan(step, state, None, length=env.robot.episode_steps)
-    return speeds
+    return jax.lax.scan(step, state, None, length=steps)[1]
+
+
+def full_torque_speeds(env: SkidSteerEnv) -> jax.Array:
+    """Forward speed after each control step of one episode at T_max on every wheel, from rest."""
+    full = jnp.ones(env.action_size)
+    return episode_from_rest(env, lambda _: full, 0.0, env.robot.episode_steps)[0]
 
 
 def full_torque_bound(env: SkidSteerEnv, v_cmd: jax.Array) -> jax.Array:

@@ -13,18 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from envs import RobotParams, SkidSteerEnv, TaskParams, full_torque_bound
-
-
-def speeds_under(env: SkidSteerEnv, policy, command: float, steps: int):
-    """Speeds and torques of one episode from rest under `policy(obs)`."""
-    state = env.reset_to(jax.random.PRNGKey(0), jnp.array([command, 0.0]))
-
-    def step(s, _):
-        s = env.step(s, policy(s.obs))
-        return s, (s.info["speed"], s.info["torques"], s.info["yaw_rate"])
-
-    return jax.lax.scan(step, state, None, length=steps)[1]
+from envs import RobotParams, SkidSteerEnv, TaskParams, episode_from_rest, full_torque_bound
 
 
 def analytic_speed(p: RobotParams, torque: float, t: np.ndarray) -> np.ndarray:
@@ -39,7 +28,7 @@ def main() -> None:
     p = RobotParams()
     env = SkidSteerEnv(p, TaskParams(action_dim=4))
     t = 0.1 * np.arange(1, 101)
-    half = jax.jit(lambda: speeds_under(env, lambda o: jnp.zeros(4), 1.5, 100))
+    half = jax.jit(lambda: episode_from_rest(env, lambda o: jnp.zeros(4), 1.5, 100))
     v_half = np.asarray(half()[0])
     print("## Acceleration at 1.5 N m on every wheel")
     m_eff = p.mass + 4 * p.wheel_inertia / p.wheel_radius**2
@@ -61,7 +50,7 @@ def main() -> None:
 
     def episode(e: SkidSteerEnv, full: bool) -> np.ndarray:
         policy = (lambda o: jnp.ones(4)) if full else e.expert_action
-        return np.asarray(jax.jit(lambda: speeds_under(e, policy, 1.5, 100))()[0])
+        return np.asarray(jax.jit(lambda: episode_from_rest(e, policy, 1.5, 100))()[0])
 
     for name, e in (("sphere 4/8 vs sphere 100/50 (MuJoCo default)", env),
                     ("cylinder 4/8 vs sphere 100/50", cyl)):
@@ -70,7 +59,7 @@ def main() -> None:
 
     print("\n## Expert (Controller) and full-torque bound on the ramp linspace(1, 2, 50)")
     cmds = np.linspace(1.0, 2.0, 50)
-    run = jax.jit(jax.vmap(lambda c: speeds_under(env, env.expert_action, c, 100)))
+    run = jax.jit(jax.vmap(lambda c: episode_from_rest(env, env.expert_action, c, 100)))
     speeds, torques, yaw = (np.asarray(x) for x in run(jnp.asarray(cmds, jnp.float32)))
     err = np.abs(cmds[:, None] - speeds)
     smooth = np.sum(np.diff(torques, axis=1) ** 2, axis=-1).mean(1)

@@ -16,6 +16,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from envs import episode_from_rest, full_torque_bound
+
 RAMP = (1.0, 2.0, 50)
 """Evaluation commands: linspace(1.0, 2.0, 50) m/s, yaw rate 0."""
 METRICS = ("tracking_error", "smoothness", "steady_state_error", "rise_time")
@@ -34,16 +36,8 @@ def rollout(env: Any, policy: Callable[[jax.Array], jax.Array], commands: jax.Ar
 
     `policy` maps one observation to the env's brax action; no noise, no expert.
     """
-    def one(command):
-        state = env.reset_to(jax.random.PRNGKey(0), jnp.stack([command, 0.0]))
-
-        def step(state, _):
-            state = env.step(state, policy(state.obs))
-            return state, (state.info["speed"], state.info["torques"])
-
-        return jax.lax.scan(step, state, None, length=steps)[1]
-
-    return jax.vmap(one)(commands)
+    speeds, torques, _ = jax.vmap(lambda c: episode_from_rest(env, policy, c, steps))(commands)
+    return speeds, torques
 
 
 def episode_metrics(speeds: np.ndarray, torques: np.ndarray, commands: np.ndarray,
@@ -75,8 +69,6 @@ def _jsonable(x: Any) -> Any:
 
 def reference_rows(env: Any, steps: int) -> dict[str, Any]:
     """The expert Controller's per-episode metrics and the full-torque bound on the ramp."""
-    from envs import full_torque_bound  # the env package provides the physics bound
-
     cmds = jnp.asarray(ramp_commands(), jnp.float32)
     speeds, torques = jax.jit(lambda c: rollout(env, env.expert_action, c, steps))(cmds)
     ctrl = episode_metrics(np.asarray(speeds), np.asarray(torques), np.asarray(cmds), env.dt)
