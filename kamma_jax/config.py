@@ -18,6 +18,7 @@ ALGOS = ("ddpg", "ka-ddpg", "kamma", "kamma-il")
 CURRICULA = ("none", "gv", "bd")
 SCHEDULES = ("linear", "exponential", "staged")
 GUIDE_NORMS = ("norm", "squared")
+CORES = ("ddpg", "td3")
 
 
 def _positive(section: str, obj: Any, names: str) -> None:
@@ -56,12 +57,55 @@ class AgentConfig:
                                 default=2048)
     guide_norm: str = _doc("guiding reward distance: 'norm' (Euclidean) or 'squared' (Alg. 1)",
                            default="norm")
+    core: str = _doc("off-policy core: 'ddpg' (SPEC §5) or 'td3' (clipped double Q, target "
+                     "smoothing, delayed actor; see kamma_jax/ddpg.py)", default="ddpg")
+    critics: int = _doc("critic heads; 0 = what the core needs (ddpg 1, td3 2). Set 2 on ddpg "
+                        "variants to pack them with td3 ones (the second head is then unused)",
+                        default=0)
+    critic_layernorm: bool = _doc("LayerNorm before every hidden activation of the critic",
+                                  default=False)
+    obs_norm: bool = _doc("normalise observations by running mean and std (kept in checkpoints "
+                          "and in the saved policy)", default=False)
+    reward_scale: float = _doc("the critic learns the return of reward_scale x stored reward",
+                               default=1.0)
+    q_bound: bool = _doc("clip the Bellman target at reward_scale x task.bonus / (1 - gamma), "
+                         "the largest possible return", default=False)
+    actor_preact_penalty: float = _doc(
+        "weight of the mean squared pre-sigmoid actor output in the actor loss (keeps the "
+        "sigmoid off its flat ends)", default=0.0)
+    noise_std_max: float = _doc(
+        "if above noise_std, each env draws its noise std from U[noise_std, noise_std_max] at "
+        "every episode start (per-env exploration levels); else every env uses noise_std",
+        default=0.0)
+    target_noise: float = _doc("td3: std of the target-policy smoothing noise, actor units",
+                               default=0.1)
+    target_noise_clip: float = _doc("td3: the smoothing noise is clipped to +/- this",
+                                    default=0.25)
+    policy_delay: int = _doc("td3: critic updates per actor and target update", default=2)
+    bootstrap_truncation: bool = _doc(
+        "bootstrap through time-limit truncations (SPEC §2); false treats them as terminal",
+        default=True)
+
+    @property
+    def critic_heads(self) -> int:
+        """Critic heads actually built."""
+        return self.critics or (2 if self.core == "td3" else 1)
 
     def __post_init__(self) -> None:
         _choice("agent", "algo", self.algo, ALGOS)
         _choice("agent", "guide_norm", self.guide_norm, GUIDE_NORMS)
+        _choice("agent", "core", self.core, CORES)
         _positive("agent", self, "actor_lr critic_lr batch_size replay_capacity tau gamma "
-                  "updates_per_step learning_starts")
+                  "updates_per_step learning_starts reward_scale policy_delay")
+        if self.critics not in (0, 1, 2):
+            raise ValueError(f"agent.critics must be 0 (auto), 1 or 2, got {self.critics!r}")
+        if self.core == "td3" and self.critics == 1:
+            raise ValueError("agent.core 'td3' needs two critic heads; set agent.critics to 0 or 2")
+        for name in ("actor_preact_penalty", "noise_std_max", "target_noise",
+                     "target_noise_clip"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise ValueError(f"agent.{name} must be a finite number >= 0, got {value!r}")
         if not self.hidden or any(not isinstance(h, int) or h <= 0 for h in self.hidden):
             raise ValueError(f"agent.hidden must be positive layer widths, got {self.hidden!r}")
         if self.noise_std < 0:

@@ -1,4 +1,19 @@
-"""The shared DDPG core: networks, Adam, soft target updates and one gradient update."""
+"""The shared off-policy core: DDPG (SPEC §5) and its robust variants, one gradient update.
+
+Every learner of SPEC §5 uses this core; the learner rules (what is executed, what is stored)
+live in `learners`. The options of the robust core are traced values in `CoreParams`, so DDPG
+and TD3 agents with or without LayerNorm, reward scaling or a bounded target share one program:
+
+- `td3`: clipped double Q (min over two target critics), target policy smoothing (clipped
+  Gaussian noise on the target action) and actor / target updates every `policy_delay` critic
+  updates (Fujimoto et al. 2018). Needs two critic heads.
+- `layernorm`: LayerNorm before every hidden activation of the critic.
+- `reward_scale`: the critic learns Q of `reward_scale * r` (Q is logged in reward units).
+- `q_max`: upper bound on the Bellman target (HER clips to [-1/(1-gamma), 0]); the largest
+  per-step reward over (1 - gamma) bounds every return, so a target above it is an artefact.
+- `preact_penalty`: weight of the mean squared actor pre-activation in the actor loss, so a
+  sigmoid output cannot stick at 0 or 1 where its gradient vanishes.
+"""
 
 from __future__ import annotations
 
@@ -7,14 +22,23 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
+from kamma_jax import normalization
 from kamma_jax.config import AgentConfig
 from kamma_jax.networks import Actor, Critic
 from kamma_jax.replay import Transition
 
 
 @struct.dataclass
+class PolicyParams:
+    """What acting needs: the actor's parameters and the observation normaliser."""
+
+    actor: dict
+    obs_norm: normalization.RunningNorm
+
+
+@struct.dataclass
 class AgentState:
-    """Online and target parameters with their optimiser states."""
+    """Online and target parameters, optimiser states, normaliser and the update count."""
 
     actor: dict
     critic: dict
@@ -22,55 +46,117 @@ class AgentState:
     target_critic: dict
     actor_opt: optax.OptState
     critic_opt: optax.OptState
+    obs_norm: normalization.RunningNorm
+    updates: jax.Array
+
+    @property
+    def policy_params(self) -> PolicyParams:
+        return PolicyParams(self.actor, self.obs_norm)
+
+
+@struct.dataclass
+class CoreParams:
+    """Per-agent traced settings of the core (see the module docstring)."""
+
+    gamma: jax.Array
+    tau: jax.Array
+    td3: jax.Array
+    layernorm: jax.Array
+    target_noise: jax.Array
+    target_noise_clip: jax.Array
+    policy_delay: jax.Array
+    reward_scale: jax.Array
+    q_max: jax.Array
+    preact_penalty: jax.Array
+    action_mask: jax.Array
+
+    @classmethod
+    def from_config(cls, cfg: AgentConfig, action_mask: jax.Array, max_reward: float) -> CoreParams:
+        """`max_reward`: the largest reward a step can store (the task's bonus)."""
+        f = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
+        td3 = cfg.core == "td3"
+        q_max = cfg.reward_scale * max(max_reward, 0.0) / (1.0 - cfg.gamma) if (
+            cfg.q_bound and cfg.gamma < 1) else jnp.inf
+        return cls(f(cfg.gamma), f(cfg.tau), f(td3), f(cfg.critic_layernorm),
+                   f(cfg.target_noise if td3 else 0.0), f(cfg.target_noise_clip),
+                   jnp.asarray(cfg.policy_delay if td3 else 1, jnp.int32), f(cfg.reward_scale),
+                   f(q_max), f(cfg.actor_preact_penalty), action_mask)
 
 
 class DDPG:
-    """Static pieces (modules, optimisers) of one agent configuration; all state is explicit."""
+    """Static pieces (modules, optimisers, critic count) of one agent configuration."""
 
     def __init__(self, cfg: AgentConfig, obs_dim: int, action_dim: int):
         self.obs_dim, self.action_dim = obs_dim, action_dim
         self.actor = Actor(tuple(cfg.hidden), action_dim)
-        self.critic = Critic(tuple(cfg.hidden))
+        self.critic = Critic(tuple(cfg.hidden), cfg.critic_heads)
         self.actor_tx = optax.adam(cfg.actor_lr)
         self.critic_tx = optax.adam(cfg.critic_lr)
 
     def init(self, key: jax.Array) -> AgentState:
-        """Fresh networks; targets start as copies."""
+        """Fresh networks; targets start as copies; identity normaliser."""
         ka, kc = jax.random.split(key)
         obs = jnp.zeros((1, self.obs_dim))
         actor = self.actor.init(ka, obs)
         critic = self.critic.init(kc, obs, jnp.zeros((1, self.action_dim)))
         return AgentState(actor, critic, actor, critic, self.actor_tx.init(actor),
-                          self.critic_tx.init(critic))
+                          self.critic_tx.init(critic), normalization.init(self.obs_dim),
+                          jnp.zeros((), jnp.int32))
 
-    def policy(self, params: dict, obs: jax.Array) -> jax.Array:
-        """Deterministic action mu(s) in [0, 1]."""
-        return self.actor.apply(params, obs)
+    def policy(self, params: PolicyParams, obs: jax.Array) -> jax.Array:
+        """Deterministic action mu(s) in [0, 1] (all slots; the trainer masks unused ones)."""
+        z = self.actor.apply(params.actor, normalization.apply(params.obs_norm, obs))
+        return jax.nn.sigmoid(z)
 
-    def critic_loss(self, critic: dict, agent: AgentState, batch: Transition,
-                    gamma: jax.Array) -> tuple[jax.Array, jax.Array]:
-        """Mean squared Bellman error to y = r + gamma (1 - terminal) Q'(s', mu'(s'))."""
-        next_action = self.actor.apply(agent.target_actor, batch.next_obs)
-        target_q = self.critic.apply(agent.target_critic, batch.next_obs, next_action)
-        y = jax.lax.stop_gradient(batch.reward + gamma * (1.0 - batch.terminal) * target_q)
-        q = self.critic.apply(critic, batch.obs, batch.action)
-        return jnp.mean((q - y) ** 2), jnp.mean(q)
+    def _target(self, agent: AgentState, batch: Transition, next_obs: jax.Array, key: jax.Array,
+                hp: CoreParams) -> jax.Array:
+        """y = s r + gamma (1 - terminal) Q'(s', mu'(s')), TD3's min and smoothing where on."""
+        a_next = jax.nn.sigmoid(self.actor.apply(agent.target_actor, next_obs))
+        eps = jnp.clip(hp.target_noise * jax.random.normal(key, a_next.shape),
+                       -hp.target_noise_clip, hp.target_noise_clip)
+        a_next = jnp.clip(a_next + eps, 0.0, 1.0) * hp.action_mask
+        q_next = self.critic.apply(agent.target_critic, next_obs, a_next, hp.layernorm)
+        q_next = jnp.where(hp.td3 > 0, q_next.min(-1), q_next[..., 0])
+        y = hp.reward_scale * batch.reward + hp.gamma * (1.0 - batch.terminal) * q_next
+        return jax.lax.stop_gradient(jnp.minimum(y, hp.q_max))
 
-    def actor_loss(self, actor: dict, critic: dict, obs: jax.Array) -> jax.Array:
-        """-Q(s, mu(s)) averaged over the batch."""
-        return -jnp.mean(self.critic.apply(critic, obs, self.actor.apply(actor, obs)))
+    def critic_loss(self, critic: dict, obs: jax.Array, batch: Transition, y: jax.Array,
+                    hp: CoreParams) -> tuple[jax.Array, jax.Array]:
+        """Mean squared Bellman error, summed over critic heads; also mean Q of head 0."""
+        q = self.critic.apply(critic, obs, batch.action, hp.layernorm)
+        return jnp.mean(jnp.sum((q - y[..., None]) ** 2, -1)), jnp.mean(q[..., 0])
 
-    def update(self, agent: AgentState, batch: Transition, gamma: jax.Array,
-               tau: jax.Array) -> tuple[AgentState, dict[str, jax.Array]]:
-        """One critic step, one actor step (on the updated critic), one soft target update."""
+    def actor_loss(self, actor: dict, critic: dict, obs: jax.Array,
+                   hp: CoreParams) -> jax.Array:
+        """-Q_0(s, mu(s)) plus the pre-activation penalty, averaged over the batch."""
+        z = self.actor.apply(actor, obs)
+        action = jax.nn.sigmoid(z) * hp.action_mask
+        q = self.critic.apply(critic, obs, action, hp.layernorm)[..., 0]
+        penalty = jnp.sum(z**2 * hp.action_mask, -1) / jnp.sum(hp.action_mask)
+        return -jnp.mean(q) + hp.preact_penalty * jnp.mean(penalty)
+
+    def update(self, agent: AgentState, batch: Transition, key: jax.Array,
+               hp: CoreParams) -> tuple[AgentState, dict[str, jax.Array]]:
+        """One critic step; every `policy_delay`-th call also one actor step (on the updated
+        critic) and a soft target update."""
+        obs = normalization.apply(agent.obs_norm, batch.obs)
+        next_obs = normalization.apply(agent.obs_norm, batch.next_obs)
+        y = self._target(agent, batch, next_obs, key, hp)
         (c_loss, q_mean), c_grad = jax.value_and_grad(self.critic_loss, has_aux=True)(
-            agent.critic, agent, batch, gamma)
+            agent.critic, obs, batch, y, hp)
         c_upd, critic_opt = self.critic_tx.update(c_grad, agent.critic_opt, agent.critic)
         critic = optax.apply_updates(agent.critic, c_upd)
-        a_loss, a_grad = jax.value_and_grad(self.actor_loss)(agent.actor, critic, batch.obs)
+        a_loss, a_grad = jax.value_and_grad(self.actor_loss)(agent.actor, critic, obs, hp)
         a_upd, actor_opt = self.actor_tx.update(a_grad, agent.actor_opt, agent.actor)
         actor = optax.apply_updates(agent.actor, a_upd)
+        now = agent.updates % hp.policy_delay == 0
+        keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(now, n, o), new, old)  # noqa: E731
+        actor, actor_opt = keep(actor, agent.actor), keep(actor_opt, agent.actor_opt)
+        tau = jnp.where(now, hp.tau, 0.0)
         target_actor = optax.incremental_update(actor, agent.target_actor, tau)
         target_critic = optax.incremental_update(critic, agent.target_critic, tau)
-        new = AgentState(actor, critic, target_actor, target_critic, actor_opt, critic_opt)
-        return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": q_mean}
+        new = agent.replace(actor=actor, critic=critic, target_actor=target_actor,
+                            target_critic=target_critic, actor_opt=actor_opt,
+                            critic_opt=critic_opt, updates=agent.updates + 1)
+        return new, {"critic_loss": c_loss / hp.reward_scale**2, "actor_loss": a_loss,
+                     "q_mean": q_mean / hp.reward_scale}

@@ -127,7 +127,7 @@ def evaluate_run(run_dir: str | Path, run: Any = None) -> dict[str, Any]:
     from kamma_jax.runner import load_run  # the runner knows the run-directory layout
 
     run = run or load_run(Path(run_dir))
-    env, trainer, params, specs, history = (run.env, run.trainer, run.actor_params, run.specs,
+    env, trainer, params, specs, history = (run.env, run.trainer, run.policy_params, run.specs,
                                             run.history)
     steps = run.cfg.robot.episode_steps
     rows = agent_rows(env, lambda p, o: trainer.deterministic_action(p[0], p[1], o),

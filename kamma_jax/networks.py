@@ -1,4 +1,5 @@
-"""Actor and critic MLPs of SPEC §5 (512-512-128, ELU; sigmoid actor output)."""
+"""Actor and critic MLPs of SPEC §5 (512-512-128, ELU; sigmoid actor output), with the robust
+core's options: LayerNorm in the critic and several critic heads (TD3's twin Q)."""
 
 from __future__ import annotations
 
@@ -10,34 +11,42 @@ import jax.numpy as jnp
 
 
 class MLP(nn.Module):
-    """ELU hidden layers then a linear output of `out` units."""
+    """ELU hidden layers (each optionally LayerNorm-ed before the activation), then a linear
+    output of `out` units. `layernorm` is traced, so agents with and without it share a program."""
 
     hidden: Sequence[int]
     out: int
 
     @nn.compact
-    def __call__(self, x: jax.Array) -> jax.Array:
+    def __call__(self, x: jax.Array, layernorm: jax.Array | bool = False) -> jax.Array:
         for width in self.hidden:
-            x = nn.elu(nn.Dense(width)(x))
+            x = nn.Dense(width)(x)
+            x = jnp.where(layernorm, nn.LayerNorm()(x), x)
+            x = nn.elu(x)
         return nn.Dense(self.out)(x)
 
 
 class Actor(nn.Module):
-    """Deterministic policy mu(s) in [0, 1]^action_dim (actor-output units)."""
+    """Deterministic policy: returns the pre-activation z; the action is sigmoid(z) in [0, 1]."""
 
     hidden: Sequence[int]
     action_dim: int
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
-        return nn.sigmoid(MLP(self.hidden, self.action_dim)(obs))
+        return MLP(self.hidden, self.action_dim)(obs)
 
 
 class Critic(nn.Module):
-    """Q(s, a) from the concatenated observation and action."""
+    """`heads` independent Q(s, a) networks on the concatenated observation and action;
+    returns shape (..., heads)."""
 
     hidden: Sequence[int]
+    heads: int = 1
 
     @nn.compact
-    def __call__(self, obs: jax.Array, action: jax.Array) -> jax.Array:
-        return MLP(self.hidden, 1)(jnp.concatenate([obs, action], axis=-1))[..., 0]
+    def __call__(self, obs: jax.Array, action: jax.Array,
+                 layernorm: jax.Array | bool = False) -> jax.Array:
+        x = jnp.concatenate([obs, action], axis=-1)
+        return jnp.stack([MLP(self.hidden, 1)(x, layernorm)[..., 0] for _ in range(self.heads)],
+                         axis=-1)

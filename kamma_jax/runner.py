@@ -26,7 +26,7 @@ from kamma_jax.run_logging import MetricsLog, history
 from kamma_jax.trainer import AgentSpec, Trainer, TrainState, stack_specs
 
 STATIC_AGENT_FIELDS = ("hidden", "actor_lr", "critic_lr", "batch_size", "updates_per_step",
-                       "learning_starts")
+                       "learning_starts", "critic_heads")
 
 
 class RunError(RuntimeError):
@@ -88,7 +88,7 @@ def build_pack(variants: list[Variant]) -> Pack:
         if shape_key(v.cfg) != shape_key(base):
             diff = [f for f in C.differing_fields(base, v.cfg)
                     if f.split(".")[0] in ("robot", "train") or f.split(".")[-1] in
-                    STATIC_AGENT_FIELDS]
+                    (*STATIC_AGENT_FIELDS, "critics", "core")]
             raise RunError(f"variant {v.name!r} cannot share a program with {variants[0].name!r}:"
                            f" {', '.join(diff)} differ")
     allocated = max(v.cfg.agent.replay_capacity for v in variants)
@@ -300,7 +300,7 @@ def train(variants: list[Variant], run_dir: str | Path, resume: bool = False,
     if cfg.train.evaluate:
         from kamma_jax.evaluate import evaluate_run
         finished = LoadedRun(cfg, pack.env, pack.trainer, pack.specs, pack.labels,
-                             state.agent.actor, history(run_dir / "metrics.csv", agents))
+                             state.agent.policy_params, history(run_dir / "metrics.csv", agents))
         summary["eval"] = evaluate_run(run_dir, finished)["summary"]
     return summary
 
@@ -311,13 +311,14 @@ def save_policy(run_dir: Path, state: TrainState, pack: Pack) -> None:
 
     path = (run_dir / "policy").absolute()
     ckpt = ocp.StandardCheckpointer()
-    ckpt.save(path, jax.device_get(state.agent.actor), force=True)
+    ckpt.save(path, jax.device_get(state.agent.policy_params), force=True)
     ckpt.wait_until_finished()
     (run_dir / "policy.json").write_text(json.dumps({
         "labels": pack.labels, "hidden": list(pack.cfg.agent.hidden),
         "action_dims": [int(m.sum()) for m in np.asarray(pack.specs.action_mask)],
         "observation": "v_cmd, omega_cmd, e_v, e_omega, a_v, a_omega",
-        "output": "sigmoid slots in [0, 1]; first action_dim slots used, torque = T_min + u "
+        "output": "sigmoid slots in [0, 1] of the normalised observation ((obs - mean) / std, "
+                  "std floored at 1e-3); first action_dim slots used, torque = T_min + u "
                   "(T_max - T_min) through the 1D/2D/4D wheel mapping"}, indent=1))
 
 
@@ -330,7 +331,7 @@ class LoadedRun:
     trainer: Trainer
     specs: AgentSpec
     labels: list[str]
-    actor_params: Any
+    policy_params: Any
     history: list[dict[str, np.ndarray]]
 
 
@@ -343,4 +344,4 @@ def load_run(run_dir: Path) -> LoadedRun:
         raise RunError(f"{run_dir}/checkpoints holds no complete checkpoint to evaluate")
     state = checkpointing.restore(mngr, step, pack.trainer.init(pack.specs))
     return LoadedRun(pack.cfg, pack.env, pack.trainer, pack.specs, pack.labels,
-                     state.agent.actor, history(run_dir / "metrics.csv", len(pack.labels)))
+                     state.agent.policy_params, history(run_dir / "metrics.csv", len(pack.labels)))

@@ -22,7 +22,8 @@ from flax import struct
 
 from kamma_jax import curricula, learners, replay, schedules
 from kamma_jax.config import ExperimentConfig
-from kamma_jax.ddpg import DDPG, AgentState
+from kamma_jax import normalization
+from kamma_jax.ddpg import DDPG, AgentState, CoreParams, PolicyParams
 
 WHEELS = ("fl", "rl", "fr", "rr")
 SLOTS = 4
@@ -65,25 +66,30 @@ class AgentSpec:
     rule: learners.Rule
     schedule: schedules.Schedule
     curriculum: curricula.Curriculum
+    core: CoreParams
     omega_cmd: jax.Array
     action_mask: jax.Array
     embed: jax.Array
     project: jax.Array
     capacity: jax.Array
     noise_std: jax.Array
-    gamma: jax.Array
-    tau: jax.Array
+    noise_std_max: jax.Array
+    obs_norm: jax.Array
+    bootstrap_truncation: jax.Array
     seed: jax.Array
 
     @classmethod
     def from_config(cls, cfg: ExperimentConfig, seed: int) -> AgentSpec:
         f = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
-        return cls(learners.Rule.from_algo(cfg.agent.algo, cfg.agent.guide_norm),
+        a = cfg.agent
+        mask, embed, project = action_maps(cfg.task.action_dim)
+        return cls(learners.Rule.from_algo(a.algo, a.guide_norm),
                    schedules.Schedule.from_config(cfg.schedule),
-                   curricula.Curriculum.from_config(cfg.curriculum), f(cfg.task.omega_cmd),
-                   *action_maps(cfg.task.action_dim),
-                   jnp.asarray(cfg.agent.replay_capacity, jnp.int32), f(cfg.agent.noise_std),
-                   f(cfg.agent.gamma), f(cfg.agent.tau), jnp.asarray(seed, jnp.uint32))
+                   curricula.Curriculum.from_config(cfg.curriculum),
+                   CoreParams.from_config(a, mask, cfg.task.bonus), f(cfg.task.omega_cmd),
+                   mask, embed, project, jnp.asarray(a.replay_capacity, jnp.int32),
+                   f(a.noise_std), f(max(a.noise_std, a.noise_std_max)), f(a.obs_norm),
+                   f(a.bootstrap_truncation), jnp.asarray(seed, jnp.uint32))
 
 
 @struct.dataclass
@@ -99,6 +105,7 @@ class TrainState:
     iteration: jax.Array
     ep_true: jax.Array
     ep_shaped: jax.Array
+    env_noise: jax.Array
 
 
 def stack_specs(specs: list[AgentSpec]) -> AgentSpec:
@@ -135,10 +142,16 @@ class Trainer:
         self.run_chunk = jax.jit(jax.vmap(self._chunk, in_axes=(0, 0, None)),
                                  static_argnums=2, donate_argnums=0)
 
-    def deterministic_action(self, actor: dict, spec: AgentSpec, obs: jax.Array) -> jax.Array:
+    def deterministic_action(self, params: PolicyParams, spec: AgentSpec,
+                             obs: jax.Array) -> jax.Array:
         """The env's brax action of the noise-free policy (evaluation)."""
-        u = self.ddpg.policy(actor, obs) * spec.action_mask
+        u = self.ddpg.policy(params, obs) * spec.action_mask
         return 2.0 * (u @ spec.embed) - 1.0
+
+    def _draw_noise(self, spec: AgentSpec, key: jax.Array) -> jax.Array:
+        """Per-env exploration std, uniform in [noise_std, noise_std_max]."""
+        return jax.random.uniform(key, (self.num_envs,), minval=spec.noise_std,
+                                  maxval=spec.noise_std_max)
 
     def _reset_envs(self, spec: AgentSpec, key: jax.Array, step: jax.Array) -> Any:
         k_cmd, k_env = jax.random.split(key)
@@ -148,7 +161,7 @@ class Trainer:
 
     def _init(self, spec: AgentSpec) -> TrainState:
         key = jax.random.PRNGKey(spec.seed)
-        key, k_agent, k_env = jax.random.split(key, 3)
+        key, k_agent, k_env, k_noise = jax.random.split(key, 4)
         env_state = self._reset_envs(spec, k_env, jnp.zeros((), jnp.int32))
         obs_dim, act_dim = self.env.observation_size, SLOTS
         example = replay.Transition(jnp.zeros(obs_dim), jnp.zeros(act_dim), jnp.zeros(()),
@@ -157,15 +170,18 @@ class Trainer:
         zeros = jnp.zeros(self.num_envs)
         i0 = jnp.zeros((), jnp.int32)
         return TrainState(self.ddpg.init(k_agent), buffer, env_state, key, i0, i0, i0, zeros,
-                          zeros)
+                          zeros, self._draw_noise(spec, k_noise))
 
     def _iteration(self, spec: AgentSpec, ts: TrainState) -> tuple[TrainState, dict]:
         """Step every env once by the learner's rule, store, update, reset finished episodes."""
-        key, k_noise, k_mask, k_reset, k_upd = jax.random.split(ts.key, 5)
+        key, k_noise, k_mask, k_reset, k_upd, k_sigma = jax.random.split(ts.key, 6)
         p = schedules.expert_weight(spec.schedule, ts.env_steps)
         obs = ts.env_state.obs
-        mu = self.ddpg.policy(ts.agent.actor, obs)
-        noisy = mu + spec.noise_std * jax.random.normal(k_noise, mu.shape)
+        norm = jax.tree.map(lambda n, o: jnp.where(spec.obs_norm > 0, n, o),
+                            normalization.update(ts.agent.obs_norm, obs), ts.agent.obs_norm)
+        agent0 = ts.agent.replace(obs_norm=norm)
+        mu = self.ddpg.policy(agent0.policy_params, obs)
+        noisy = mu + ts.env_noise[:, None] * jax.random.normal(k_noise, mu.shape)
         u_agent = jnp.clip(noisy, 0.0, 1.0) * spec.action_mask
         u_expert = 0.5 * (jax.vmap(self.env.expert_action)(obs) + 1.0) @ spec.project
         u, expert_acts = learners.act(spec.rule, k_mask, p, u_agent, u_expert)
@@ -173,16 +189,17 @@ class Trainer:
         r_env = nxt.reward
         r = learners.stored_reward(spec.rule, p, r_env, u, u_agent, u_expert)
         truncated = nxt.info["truncation"]
-        terminal = nxt.done * (1.0 - truncated)
+        terminal = nxt.done * (1.0 - truncated * spec.bootstrap_truncation)
         buffer = replay.add(ts.replay, replay.Transition(obs, u, r, nxt.obs, terminal, truncated))
 
         def update(agent, k):
-            batch = replay.sample(buffer, k, self.batch_size)
-            return self.ddpg.update(agent, batch, spec.gamma, spec.tau)
+            k_batch, k_target = jax.random.split(k)
+            batch = replay.sample(buffer, k_batch, self.batch_size)
+            return self.ddpg.update(agent, batch, k_target, spec.core)
 
-        agent, losses = jax.lax.scan(update, ts.agent, jax.random.split(k_upd, self.updates))
+        agent, losses = jax.lax.scan(update, agent0, jax.random.split(k_upd, self.updates))
         ready = buffer.size >= self.learning_starts
-        agent = jax.tree.map(lambda n, o: jnp.where(ready, n, o), agent, ts.agent)
+        agent = jax.tree.map(lambda n, o: jnp.where(ready, n, o), agent, agent0)
         losses = jax.tree.map(lambda x: jnp.where(ready, x[-1], jnp.nan), losses)
 
         done = nxt.done > 0
@@ -199,9 +216,11 @@ class Trainer:
             **{f"torque_{w}": torques[i] for i, w in enumerate(WHEELS)},
             **losses, **curricula.state(spec.curriculum, ts.env_steps),
         }
+        env_noise = jnp.where(done, self._draw_noise(spec, k_sigma), ts.env_noise)
         new = TrainState(agent, buffer, _select_rows(done, fresh, nxt), key, env_steps,
                          ts.episodes + done.sum(), ts.iteration + 1,
-                         jnp.where(done, 0.0, ep_true), jnp.where(done, 0.0, ep_shaped))
+                         jnp.where(done, 0.0, ep_true), jnp.where(done, 0.0, ep_shaped),
+                         env_noise)
         return new, metrics
 
     def _chunk(self, ts: TrainState, spec: AgentSpec, length: int) -> tuple[TrainState, dict]:

@@ -79,18 +79,23 @@ def test_action_maps_embed_and_project():
 
 
 def test_one_update_lowers_critic_loss_on_a_fixed_batch():
+    from kamma_jax import normalization
+    from kamma_jax.ddpg import CoreParams
+
     cfg = AgentConfig(hidden=(32, 32), batch_size=64, replay_capacity=64, learning_starts=64,
-                      critic_lr=1e-3)
+                      critic_lr=1e-3, gamma=0.99, tau=0.01)
     ddpg = DDPG(cfg, 6, 4)
     agent = ddpg.init(jax.random.PRNGKey(0))
-    k = jax.random.split(jax.random.PRNGKey(1), 4)
+    k = jax.random.split(jax.random.PRNGKey(1), 5)
     batch = replay.Transition(jax.random.normal(k[0], (64, 6)), jax.random.uniform(k[1], (64, 4)),
                               jax.random.normal(k[2], (64,)), jax.random.normal(k[3], (64, 6)),
                               jnp.zeros(64), jnp.zeros(64))
-    gamma, tau = jnp.float32(0.99), jnp.float32(0.01)
-    before = float(ddpg.critic_loss(agent.critic, agent, batch, gamma)[0])
-    new, metrics = jax.jit(ddpg.update)(agent, batch, gamma, tau)
-    after = float(ddpg.critic_loss(new.critic, agent, batch, gamma)[0])
+    hp = CoreParams.from_config(cfg, jnp.ones(4), 0.2)
+    obs = normalization.apply(agent.obs_norm, batch.obs)
+    y = ddpg._target(agent, batch, batch.next_obs, k[4], hp)
+    before = float(ddpg.critic_loss(agent.critic, obs, batch, y, hp)[0])
+    new, metrics = jax.jit(ddpg.update)(agent, batch, k[4], hp)
+    after = float(ddpg.critic_loss(new.critic, obs, batch, y, hp)[0])
     np.testing.assert_allclose(float(metrics["critic_loss"]), before, rtol=1e-5)
     assert after < before
     # The target moved by tau of the way towards the new online parameters.

@@ -85,7 +85,7 @@ def test_kill_9_leaves_a_loadable_checkpoint(cfg_file, tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=60)
     loaded = load_run(run_dir)
-    assert all(np.all(np.isfinite(x)) for x in jax.tree.leaves(loaded.actor_params))
+    assert all(np.all(np.isfinite(x)) for x in jax.tree.leaves(loaded.policy_params))
 
 
 def test_truncated_checkpoint_gives_a_clear_error(reference, tmp_path):
@@ -118,7 +118,7 @@ def test_injected_nan_stops_with_location_and_keeps_last_checkpoint(cfg_file, tm
     assert "at iteration" in out.stderr and "tiny/seed20" in out.stderr
     assert "last good checkpoint" in out.stderr
     loaded = load_run(run_dir)
-    assert all(np.all(np.isfinite(x)) for x in jax.tree.leaves(loaded.actor_params))
+    assert all(np.all(np.isfinite(x)) for x in jax.tree.leaves(loaded.policy_params))
 
 
 def test_existing_run_dir_is_refused_without_resume_or_overwrite(cfg_file, reference):
