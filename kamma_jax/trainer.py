@@ -20,9 +20,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from kamma_jax import curricula, learners, replay, schedules
+from kamma_jax import curricula, learners, normalization, replay, schedules
 from kamma_jax.config import ExperimentConfig
-from kamma_jax import normalization
 from kamma_jax.ddpg import DDPG, AgentState, CoreParams, PolicyParams
 
 WHEELS = ("fl", "rl", "fr", "rr")
