@@ -8,11 +8,13 @@ from typing import Any
 import jax
 import orbax.checkpoint as ocp
 
+from kamma_jax.errors import UserError, one_line
 from kamma_jax.trainer import TrainState
 
 
-class CheckpointError(RuntimeError):
-    """A checkpoint is missing, incomplete, corrupt or from another configuration."""
+class CheckpointError(UserError):
+    """A checkpoint cannot be written, or is missing, incomplete, corrupt or from another
+    configuration."""
 
 
 def manager(directory: Path, keep: int) -> ocp.CheckpointManager:
@@ -46,8 +48,12 @@ def save(mngr: ocp.CheckpointManager, step: int, state: TrainState, meta: dict[s
     items = _split(jax.device_get(state), with_replay)
     args = {k: ocp.args.StandardSave(v) for k, v in items.items()}
     args["meta"] = ocp.args.JsonSave(meta)
-    mngr.save(step, args=ocp.args.Composite(**args))
-    mngr.wait_until_finished()
+    try:
+        mngr.save(step, args=ocp.args.Composite(**args))
+        mngr.wait_until_finished()
+    except Exception as err:  # a full disk or a lost mount surfaces as many types
+        raise CheckpointError(f"writing checkpoint {step} to {mngr.directory} failed "
+                              f"({type(err).__name__}: {one_line(err)})") from err
 
 
 def latest_step(directory: Path) -> int | None:
@@ -62,7 +68,9 @@ def read_meta(mngr: ocp.CheckpointManager, step: int) -> dict[str, Any]:
     try:
         return mngr.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))["meta"]
     except Exception as err:  # orbax raises many types for unreadable files
-        raise CheckpointError(f"checkpoint {step} in {mngr.directory} cannot be read: {err}") from err
+        raise CheckpointError(f"checkpoint {step} in {mngr.directory} cannot be read "
+                              f"({type(err).__name__}: {one_line(err)}); delete that step's "
+                              "folder to fall back to an earlier one") from err
 
 
 def restore(mngr: ocp.CheckpointManager, step: int, template: TrainState) -> TrainState:
@@ -78,7 +86,7 @@ def restore(mngr: ocp.CheckpointManager, step: int, template: TrainState) -> Tra
     except Exception as err:
         raise CheckpointError(
             f"checkpoint {step} in {mngr.directory} is incomplete or corrupt ({type(err).__name__}:"
-            f" {err}); delete that step's folder to fall back to an earlier one") from err
+            f" {one_line(err)}); delete that step's folder to fall back to an earlier one") from err
     state = _unflat(template.replace(replay=template.replay.replace(data=None)), out["state"])
     if has_replay:
         data = _unflat(template.replay.data, out["replay"])

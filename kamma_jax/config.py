@@ -288,7 +288,18 @@ def load(path: str | Path) -> ExperimentConfig:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"config file {path} does not exist")
-    return from_dict(yaml.safe_load(path.read_text()) or {})
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise ValueError(f"config file {path} is not valid YAML: {_yaml_problem(err)}") from None
+    return from_dict(data or {})
+
+
+def _yaml_problem(err: yaml.YAMLError) -> str:
+    """What is wrong and where, in one line (PyYAML's messages span several)."""
+    mark = getattr(err, "problem_mark", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+    return f"{getattr(err, 'problem', None) or str(err).splitlines()[0]}{where}"
 
 
 def save(cfg: ExperimentConfig, path: str | Path) -> None:
@@ -312,7 +323,11 @@ def override(cfg: ExperimentConfig, assignments: list[str]) -> ExperimentConfig:
             node = node[part]
         if parts[-1] not in node:
             raise ValueError(f"unknown config key {key!r}; allowed: {', '.join(sorted(node))}")
-        node[parts[-1]] = yaml.safe_load(raw)
+        try:
+            node[parts[-1]] = yaml.safe_load(raw)
+        except yaml.YAMLError as err:
+            raise ValueError(f"--set {item!r}: the value is not valid YAML "
+                             f"({_yaml_problem(err)})") from None
     return from_dict(data)
 
 

@@ -5,9 +5,8 @@
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs import episode_from_rest, full_torque_bound
+from kamma_jax.errors import ArgumentParser, run_command
+from kamma_jax.packs import LoadedRun, load_run
+from kamma_jax.rundir import RunDir, write_json
 
 RAMP = (1.0, 2.0, 50)
 """Evaluation commands: linspace(1.0, 2.0, 50) m/s, yaw rate 0."""
@@ -121,12 +123,10 @@ STABILITY_RULE = (
 GRADE_ORDER = ("stable", "late", "unstable")
 
 
-def evaluate_run(run_dir: str | Path, run: Any = None) -> dict[str, Any]:
+def evaluate_run(run_dir: str | Path, run: LoadedRun | None = None) -> dict[str, Any]:
     """Evaluate a run directory (its latest checkpoint, or the in-memory `run` the trainer just
-    finished, a `runner.LoadedRun`) and write eval.json there."""
-    from kamma_jax.runner import load_run  # the runner knows the run-directory layout
-
-    run = run or load_run(Path(run_dir))
+    finished) and write eval.json there."""
+    run = run or load_run(run_dir)
     env, trainer, params, specs, history = (run.env, run.trainer, run.policy_params, run.specs,
                                             run.history)
     steps = run.cfg.robot.episode_steps
@@ -151,22 +151,27 @@ def evaluate_run(run_dir: str | Path, run: Any = None) -> dict[str, Any]:
     out["summary"] = {k: {"mean": float(np.nanmean(out[k])), "std": float(np.nanstd(out[k]))}
                       for k in METRICS}
     payload = _jsonable(out)
-    Path(run_dir, "eval.json").write_text(json.dumps(payload, indent=1))
+    write_json(RunDir(run_dir).eval, payload)
     return payload
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description="Evaluate a run directory on the SPEC §7 ramp.")
+def main(argv: list[str] | None = None) -> int:
+    ap = ArgumentParser(description="Evaluate a run directory's latest checkpoint on the "
+                                 "SPEC §7 ramp and write RUN_DIR/eval.json.")
     ap.add_argument("run_dir")
-    args = ap.parse_args()
-    res = evaluate_run(args.run_dir)
+    args = ap.parse_args(argv)
+    run = load_run(args.run_dir)
+    print(f"evaluating {len(run.labels)} agent(s) on the SPEC §7 ramp (50 commands from rest)…",
+          file=sys.stderr)
+    res = evaluate_run(args.run_dir, run)
     s = res["summary"]
     ctrl = np.asarray(res["controller"]["tracking_error"], float)
     print(f"{args.run_dir}: tracking error {s['tracking_error']['mean']:.4f} ± "
           f"{s['tracking_error']['std']:.4f} m/s (controller {ctrl.mean():.4f}, full-torque bound "
           f"{np.mean(res['full_torque_bound']):.4f}); smoothness {s['smoothness']['mean']:.3f}; "
           f"stability {res['stability']['grade']}; wrote eval.json")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_command(main))

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +20,9 @@ import numpy as np
 import yaml
 
 from kamma_jax import config as C
+from kamma_jax.errors import ArgumentParser, UserError, one_line, reading_input, run_command
 from kamma_jax.evaluate import GRADE_ORDER, METRICS, STABILITY_RULE, _jsonable
+from kamma_jax.rundir import RunDir, Variant, write_text
 
 CONTROLLER = "controller"
 
@@ -47,7 +51,13 @@ def load_grid(name_or_path: str, seeds: int | None = None, episodes: int | None 
     path = grid_path(name_or_path)
     if not path.is_file():
         raise FileNotFoundError(f"grid {name_or_path!r}: no file {path}")
-    raw = yaml.safe_load(path.read_text())
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise ValueError(f"grid {path} is not valid YAML: {one_line(err)}") from None
+    if not isinstance(raw, dict) or not isinstance(raw.get("variants"), dict):
+        raise ValueError(f"grid {path} must be a mapping with a 'variants' mapping of name: "
+                         "config path")
     unknown = set(raw) - {"name", "seeds", "seed", "set", "variants", "tables"}
     if unknown:
         raise ValueError(f"grid {path}: unknown keys {sorted(unknown)}")
@@ -78,7 +88,7 @@ def load_grid(name_or_path: str, seeds: int | None = None, episodes: int | None 
 
 def packs(grid: Grid, max_agents: int | None) -> list[list[str]]:
     """Variant names grouped so each group shares one compiled program (and fits max_agents)."""
-    from kamma_jax.runner import shape_key
+    from kamma_jax.packs import shape_key
 
     groups: dict[Any, list[str]] = {}
     for name, cfg in grid.variants.items():
@@ -88,23 +98,32 @@ def packs(grid: Grid, max_agents: int | None) -> list[list[str]]:
 
 
 def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bool = False,
-             progress: bool = True) -> dict[str, Any]:
-    """Train and evaluate every variant; write results.json, tables.md and figures to `out`."""
+             progress: bool = True, command: str | None = None) -> dict[str, Any]:
+    """Train and evaluate every variant; write results.json, tables.md and figures to `out`.
+
+    A pack whose run directory already exists under `out` is continued (finished ones are only
+    read), so re-running the same grid into its `out` finishes what an interruption left;
+    `overwrite` trains everything again. `command` is what a stop message tells the user to run.
+    """
     from kamma_jax import plots, runner
 
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out} is a file; pass a folder")
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     results: dict[str, Any] = {"grid": grid.name, "seeds": list(grid.seeds), "variants": {},
                                "packs": [], "stability_rule": STABILITY_RULE}
     for i, names in enumerate(packs(grid, max_agents)):
         run_dir = out / "runs" / f"pack{i}-{'+'.join(names)}"
-        variants = [runner.Variant(n, grid.variants[n], grid.seeds) for n in names]
+        variants = [Variant(n, grid.variants[n], grid.seeds) for n in names]
         t_pack = time.perf_counter()
-        summary = runner.train(variants, run_dir, overwrite=overwrite, progress=progress)
-        ev = json.loads((run_dir / "eval.json").read_text())
+        summary = runner.train(variants, run_dir, resume=RunDir(run_dir).is_run() and not overwrite,
+                               overwrite=overwrite, progress=progress,
+                               resume_command=command or "the same grid command again")
+        ev = json.loads(RunDir(run_dir).eval.read_text())
         results["packs"].append({"variants": names, "agents": summary["agents"],
                                  "compile_s": summary["compile_s"],
-                                 "train_s": summary["train_s_this_session"],
+                                 "train_s": summary["train_s"],
                                  "wall_s": time.perf_counter() - t_pack,
                                  "env_steps_per_s": summary["env_steps_per_s"],
                                  "run_dir": str(run_dir.relative_to(out))})
@@ -122,8 +141,8 @@ def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bo
                               "grade": max(grades, key=GRADE_ORDER.index)}}
     results["wall_s"] = time.perf_counter() - t0
     results["device"] = device_summary()
-    (out / "results.json").write_text(json.dumps(_jsonable(results), indent=1))
-    (out / "tables.md").write_text(tables_md(results, grid.tables))
+    write_text(out / "results.json", json.dumps(_jsonable(results), indent=1))
+    write_text(out / "tables.md", tables_md(results, grid.tables))
     plots.grid_figures(results, grid.tables, out)
     return results
 
@@ -178,8 +197,8 @@ def tables_md(results: dict[str, Any], tables: dict[str, list[str]]) -> str:
     return "\n".join(lines)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__,
+def main(argv: list[str] | None = None) -> int:
+    ap = ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("grid", help="grid name in configs/grids/ or a YAML path")
     ap.add_argument("--out", required=True, help="output directory")
@@ -189,19 +208,24 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="override a config field in every variant")
     ap.add_argument("--max-agents", type=int, help="most agents in one compiled program")
-    ap.add_argument("--overwrite", action="store_true", help="replace earlier runs in --out")
-    ap.add_argument("--no-progress", action="store_true")
-    args = ap.parse_args()
-    try:
+    ap.add_argument("--overwrite", action="store_true",
+                    help="train everything again (default: continue the runs already in --out and "
+                         "reuse the finished ones)")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bars")
+    args = ap.parse_args(argv)
+    if args.max_agents is not None and args.max_agents <= 0:
+        raise UserError(f"--max-agents must be positive, got {args.max_agents}")
+    with reading_input():
         grid = load_grid(args.grid, args.seeds, args.episodes, args.variants, args.set)
-    except (ValueError, FileNotFoundError) as err:
-        raise SystemExit(f"error: {err}") from err
-    res = run_grid(grid, Path(args.out), args.max_agents, args.overwrite, not args.no_progress)
+    again = [a for a in (sys.argv[1:] if argv is None else argv) if a != "--overwrite"]
+    res = run_grid(grid, Path(args.out), args.max_agents, args.overwrite, not args.no_progress,
+                   shlex.join(["python", "-m", "kamma_jax.grid", *again]))
     print((Path(args.out) / "tables.md").read_text())
     print(f"grid wall time {res['wall_s']:.1f} s; packs: " + "; ".join(
         f"{'+'.join(p['variants'])}: {p['agents']} agents, compile {p['compile_s']:.1f} s, "
         f"train {p['train_s']:.1f} s" for p in res["packs"]))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_command(main))

@@ -3,37 +3,41 @@
 from __future__ import annotations
 
 import csv
+import io
+import shutil
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from tensorboardX import SummaryWriter
 
+from kamma_jax.rundir import RunDir, write_text
+
 SKIP = ("first_nonfinite", "params_finite")
 
 
 class MetricsLog:
-    """Appends one CSV row per agent per chunk and mirrors the scalars to TensorBoard."""
+    """Appends one CSV row per agent per chunk and mirrors the scalars to TensorBoard.
 
-    def __init__(self, run_dir: Path, labels: list[str], resume_chunk: int | None):
-        self.path = run_dir / "metrics.csv"
+    Rows after chunk `keep_until` (those of chunks a resumed run trains again) are dropped, so no
+    chunk appears twice; starting from chunk 0 also drops the TensorBoard events.
+    """
+
+    def __init__(self, run_dir: Path, labels: list[str], keep_until: int):
+        run = RunDir(run_dir)
+        self.path = run.metrics
         self.labels = labels
-        if resume_chunk is not None and self.path.exists():
-            rows = read_rows(self.path)
-            kept = [r for r in rows if int(r["chunk"]) <= resume_chunk]
-            self._rewrite(kept)
-        elif self.path.exists():
-            self.path.unlink()
-        self.tb = SummaryWriter(str(run_dir / "tb"))
-
-    def _rewrite(self, rows: list[dict[str, str]]) -> None:
-        if not rows:
-            self.path.unlink()
-            return
-        with self.path.open("w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        kept = [r for r in read_rows(self.path) if int(r["chunk"]) <= keep_until]
+        if kept:
+            out = io.StringIO()
+            w = csv.DictWriter(out, fieldnames=list(kept[0]))
             w.writeheader()
-            w.writerows(rows)
+            w.writerows(kept)
+            write_text(self.path, out.getvalue())
+        else:
+            self.path.unlink(missing_ok=True)
+            shutil.rmtree(run.tb, ignore_errors=True)
+        self.tb = SummaryWriter(str(run.tb))
 
     def write(self, chunk: int, summary: dict[str, np.ndarray], extra: dict[str, float]) -> None:
         """Log chunk `chunk` (1-based) for every agent."""
@@ -64,14 +68,20 @@ class MetricsLog:
 
 
 def read_rows(path: Path) -> list[dict[str, str]]:
-    """All rows of a metrics CSV."""
+    """The complete rows of a metrics CSV (none if it is missing); a row cut short by a crash
+    while it was appended is left out."""
+    if not Path(path).is_file():
+        return []
     with Path(path).open(newline="") as f:
-        return list(csv.DictReader(f))
+        reader = csv.DictReader(f)
+        rows = list(reader)
+    return [r for r in rows if None not in r.values() and None not in r
+            and r.get("chunk", "").isdigit()]
 
 
 def history(path: Path, num_agents: int) -> list[dict[str, np.ndarray]]:
     """Per agent, each numeric column as an array over chunks."""
-    rows = read_rows(path) if Path(path).exists() else []
+    rows = read_rows(path)
     out = []
     for i in range(num_agents):
         mine = [r for r in rows if int(r["agent"]) == i]

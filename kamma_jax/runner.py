@@ -1,180 +1,273 @@
-"""Run a pack of agents (one or more variants x seeds) in one compiled program, end to end:
-validate, compile, train chunk by chunk with progress, log, checkpoint, survive signals, stop on
-divergence, save the policy and summary, and evaluate."""
+"""Train a pack of agents (one or more variants x seeds) in one compiled program, end to end:
+refuse what cannot train, compile, train chunk by chunk with progress, log, checkpoint, stop
+cleanly on a signal at any moment, stop on divergence, save the policies, evaluate and write the
+summary. `train(..., resume=True)` continues a run directory left in any state."""
 
 from __future__ import annotations
 
-import dataclasses
-import json
 import shutil
 import signal
+import sys
 import time
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import jax
 import numpy as np
-import yaml
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from tqdm import tqdm
 
-from envs import SkidSteerEnv
 from kamma_jax import checkpointing
 from kamma_jax import config as C
+from kamma_jax.errors import UserError, one_line
+from kamma_jax.evaluate import evaluate_run
+from kamma_jax.packs import LoadedRun, Pack, agent_mesh, build_pack, shard_agents
 from kamma_jax.run_logging import MetricsLog, history
-from kamma_jax.trainer import AgentSpec, Trainer, TrainState, stack_specs
+from kamma_jax.rundir import RunDir, Variant, read_json, read_variants, write_json, write_variants
+from kamma_jax.trainer import TrainState
 
-STATIC_AGENT_FIELDS = ("hidden", "actor_lr", "critic_lr", "batch_size", "updates_per_step",
-                       "learning_starts", "critic_heads")
+UPDATE_WARNING_FRACTION = 0.5
+"""A run that did fewer than this fraction of its configured gradient updates is flagged."""
 
-
-class RunError(RuntimeError):
-    """A run cannot start or continue; the message says why and what to do."""
-
-
-class DivergenceError(RunError):
+class DivergenceError(Exception):
     """Training produced non-finite numbers; the last good checkpoint is kept."""
 
 
-@dataclass(frozen=True)
-class Variant:
-    """One named configuration trained with several seeds."""
-
-    name: str
-    cfg: C.ExperimentConfig
-    seeds: tuple[int, ...]
+class Stopped(KeyboardInterrupt):
+    """A signal stopped the run; the message says where and how to resume."""
 
 
-def single(cfg: C.ExperimentConfig) -> list[Variant]:
-    """The pack of `train.py`: one variant, `num_seeds` consecutive seeds."""
-    seeds = tuple(cfg.train.seed + i for i in range(cfg.train.num_seeds))
-    return [Variant(cfg.name, cfg, seeds)]
+def say(message: str) -> None:
+    """A status line on stderr that does not break the progress bar."""
+    tqdm.write(message, file=sys.stderr)
 
 
-def shape_key(cfg: C.ExperimentConfig) -> tuple:
-    """Everything that fixes array shapes or compiled constants; packs must agree on it."""
-    return (cfg.robot, dataclasses.replace(cfg.task, action_dim=4),
-            tuple(getattr(cfg.agent, f) for f in STATIC_AGENT_FIELDS), cfg.train.num_envs,
-            cfg.total_iterations, cfg.chunk_iterations)
+class StopFlag:
+    """Turns SIGINT and SIGTERM into a clean stop at any moment.
 
+    While `deferring` (the training loop) the first signal is noted and the run stops after the
+    current chunk and its checkpoint; a second one stops at once. Elsewhere (start-up,
+    compilation, saving the policies, evaluation) a signal stops at once: nothing done there is
+    lost, because every file is written whole or not at all and a resumed run redoes that step.
+    """
 
-def make_env(cfg: C.ExperimentConfig) -> SkidSteerEnv:
-    """The four-wheel env the trainer drives (learner action spaces are embedded in it)."""
-    return SkidSteerEnv(cfg.robot, dataclasses.replace(cfg.task, action_dim=4))
-
-
-@dataclass
-class Pack:
-    """Variants, their agents, and the compiled trainer they share."""
-
-    variants: list[Variant]
-    env: SkidSteerEnv
-    trainer: Trainer
-    specs: AgentSpec
-    labels: list[str]
-
-    @property
-    def cfg(self) -> C.ExperimentConfig:
-        return self.variants[0].cfg
-
-
-def build_pack(variants: list[Variant]) -> Pack:
-    """Check the variants can share one program and build it (nothing compiles yet)."""
-    if not variants:
-        raise RunError("no variants to train")
-    base = variants[0].cfg
-    for v in variants[1:]:
-        if shape_key(v.cfg) != shape_key(base):
-            diff = [f for f in C.differing_fields(base, v.cfg)
-                    if f.split(".")[0] in ("robot", "train") or f.split(".")[-1] in
-                    (*STATIC_AGENT_FIELDS, "critics", "core")]
-            raise RunError(f"variant {v.name!r} cannot share a program with {variants[0].name!r}:"
-                           f" {', '.join(diff)} differ")
-    allocated = max(v.cfg.agent.replay_capacity for v in variants)
-    env = make_env(base)
-    trainer = Trainer(env, base, allocated)
-    specs, labels = [], []
-    for v in variants:
-        for s in v.seeds:
-            specs.append(AgentSpec.from_config(v.cfg, s))
-            labels.append(f"{v.name}/seed{s}")
-    return Pack(variants, env, trainer, stack_specs(specs), labels)
-
-
-def agent_mesh(num_agents: int) -> Mesh | None:
-    """A 1-D mesh over all devices (all hosts under jax.distributed) for the agent axis, or None
-    on one device or when the agents do not split evenly over the devices."""
-    devices = jax.devices()
-    if len(devices) == 1:
-        return None
-    if num_agents % len(devices):
-        tqdm.write(f"note: {num_agents} agents do not split evenly over {len(devices)} devices; "
-                   "running on the first device only")
-        return None
-    return Mesh(np.array(devices), ("agents",))
-
-
-def shard_agents(tree: Any, mesh: Mesh | None) -> Any:
-    """Place every leaf's leading (agent) axis across the mesh; agents never communicate, so
-    the compiled program runs each device's agents independently."""
-    if mesh is None:
-        return tree
-    sharding = NamedSharding(mesh, PartitionSpec("agents"))
-    return jax.device_put(tree, sharding)
-
-
-def _variants_dump(variants: list[Variant]) -> list[dict[str, Any]]:
-    return [{"name": v.name, "seeds": list(v.seeds), "config": C.to_dict(v.cfg)} for v in variants]
-
-
-def read_variants(run_dir: Path) -> list[Variant]:
-    """The variants a run directory was started with."""
-    path = run_dir / "variants.yaml"
-    if not path.is_file():
-        raise RunError(f"{run_dir} holds no run (missing variants.yaml)")
-    return [Variant(d["name"], C.from_dict(d["config"]), tuple(d["seeds"]))
-            for d in yaml.safe_load(path.read_text())]
-
-
-def _check_resume(saved: list[Variant], wanted: list[Variant]) -> None:
-    """Only a longer horizon (train.episodes, never shorter) may change on resume."""
-    if [v.name for v in saved] != [v.name for v in wanted] or [v.seeds for v in saved] != [
-            v.seeds for v in wanted]:
-        raise RunError("resume: the variants or seeds differ from the saved run")
-    for s, w in zip(saved, wanted, strict=True):
-        diff = [f for f in C.differing_fields(s.cfg, w.cfg) if f != "train.episodes"]
-        if diff:
-            raise RunError(f"resume: config differs from the saved run in {', '.join(diff)}; "
-                           "only train.episodes (a longer horizon) may change")
-        if w.cfg.train.episodes < s.cfg.train.episodes:
-            raise RunError(f"resume: train.episodes {w.cfg.train.episodes} is shorter than the "
-                           f"saved run's {s.cfg.train.episodes}")
-
-
-class _StopFlag:
-    """Turns SIGINT/SIGTERM into a request to stop after the current chunk."""
-
-    def __init__(self):
+    def __init__(self) -> None:
         self.signum: int | None = None
-        self._old = {}
+        self.deferring = False
+        self.phase = "while starting"
+        self._old: dict[int, Any] = {}
 
-    def __enter__(self):
+    def __enter__(self) -> StopFlag:
         for sig in (signal.SIGINT, signal.SIGTERM):
             self._old[sig] = signal.signal(sig, self._handle)
         return self
 
-    def _handle(self, signum, _frame):
-        if self.signum is not None:  # a second signal: stop now
-            raise KeyboardInterrupt
-        self.signum = signum
-        tqdm.write(f"received {signal.Signals(signum).name}: finishing the current chunk, then "
-                   "writing a checkpoint")
+    def _handle(self, signum: int, _frame: Any) -> None:
+        name = signal.Signals(signum).name
+        if self.deferring and self.signum is None:
+            self.signum = signum
+            say(f"received {name}: finishing the current chunk, then writing a checkpoint "
+                "(a second signal stops at once)")
+            return
+        raise KeyboardInterrupt(name)
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: Any) -> bool:
         for sig, old in self._old.items():
             signal.signal(sig, old)
         return False
+
+
+def check_can_update(variants: list[Variant]) -> None:
+    """Refuse a configuration whose run would end before its first gradient update."""
+    for v in variants:
+        c = v.cfg
+        first = max(c.agent.learning_starts, c.agent.batch_size)
+        stored = c.total_iterations * c.train.num_envs
+        if first > stored:
+            which = "agent.learning_starts" if first == c.agent.learning_starts else "agent.batch_size"
+            raise UserError(
+                f"{v.name}: no gradient update would ever happen: updates start once {which} "
+                f"({first}) transitions are stored, but the run stores only {stored} "
+                f"({c.total_iterations} iterations x train.num_envs {c.train.num_envs} for "
+                f"train.episodes {c.train.episodes}); raise train.episodes to at least "
+                f"{-(-first // c.robot.episode_steps)} or lower {which}")
+
+
+def _resumable(run: RunDir, saved: list[Variant], wanted: list[Variant]) -> list[Variant]:
+    """The variants to continue with: only train.episodes may change, and only grow; the chunk
+    length stays the saved run's so that checkpoint N still means N chunks."""
+    if [(v.name, v.seeds) for v in saved] != [(v.name, v.seeds) for v in wanted]:
+        raise UserError(f"{run.root} holds variants {[v.name for v in saved]} with seeds "
+                        f"{[list(v.seeds) for v in saved]}, not the requested ones; use another "
+                        "run directory or --overwrite")
+    out = []
+    for s, w in zip(saved, wanted, strict=True):
+        diff = [f for f in C.differing_fields(s.cfg, w.cfg) if f != "train.episodes"]
+        if diff:
+            raise UserError(f"resume {run.root}: config differs from the saved run in "
+                            f"{', '.join(diff)}; only train.episodes (a longer run) may change; "
+                            "use another run directory or --overwrite to change anything else")
+        if w.cfg.train.episodes < s.cfg.train.episodes:
+            raise UserError(f"resume {run.root}: train.episodes {w.cfg.train.episodes} is "
+                            f"shorter than the saved run's {s.cfg.train.episodes}")
+        cfg = C.override(w.cfg, [f"train.chunk_iterations={s.cfg.chunk_iterations}"])
+        out.append(Variant(w.name, cfg, w.seeds))
+    return out
+
+
+def _finished(run: RunDir, variants: list[Variant]) -> dict[str, Any] | None:
+    """The summary of a run that finished with exactly these variants, else None."""
+    summary = read_json(run.summary)
+    cfg = variants[0].cfg
+    if (summary is None or summary.get("iterations") != cfg.total_iterations
+            or not run.policy.is_dir() or (cfg.train.evaluate and not run.eval.is_file())):
+        return None
+    return summary
+
+
+def train(variants: list[Variant], run_dir: Any, resume: bool = False, overwrite: bool = False,
+          progress: bool = True, resume_command: str | None = None) -> dict[str, Any]:
+    """Train (or continue) the pack in `run_dir`; returns the summary written to summary.json.
+
+    `resume_command` is what the stop message tells the user to run (default: train.py's).
+    """
+    run = RunDir(run_dir)
+    again = resume_command or f"python train.py --resume {run.root}"
+    with StopFlag() as stop:
+        try:
+            return _train(variants, run, resume, overwrite, progress, stop, again)
+        except Stopped:
+            raise
+        except KeyboardInterrupt as sig:
+            name = str(sig) or "SIGINT"
+            if not run.is_run():
+                raise Stopped(f"stopped ({name}) before the run directory was written; nothing "
+                              "to resume: start the run again") from None
+            step = checkpointing.latest_step(run.checkpoints)
+            where = f"from checkpoint {step}" if step else "from the start (no chunk was saved)"
+            raise Stopped(f"stopped ({name}) {stop.phase}; the run continues {where}. Resume "
+                          f"with: {again}") from None
+
+
+def _train(variants: list[Variant], run: RunDir, resume: bool, overwrite: bool, progress: bool,
+           stop: StopFlag, again: str) -> dict[str, Any]:
+    check_can_update(variants)
+    if resume:
+        variants = _resumable(run, read_variants(run), variants)
+        done = _finished(run, variants)
+        if done is not None:
+            say(f"{run.root} is complete ({done['chunks']} chunks, "
+                f"{variants[0].cfg.train.episodes} episodes per agent): nothing to do. To train "
+                f"longer, add --episodes N with N > {variants[0].cfg.train.episodes}")
+            return done
+    elif run.is_run() and not overwrite:
+        raise UserError(f"{run.root} already holds a run; pass --resume {run.root} to continue it "
+                        "or --overwrite to replace it")
+    elif overwrite and run.root.exists():
+        shutil.rmtree(run.root)
+    t_session = time.perf_counter()
+    try:
+        run.root.mkdir(parents=True, exist_ok=True)
+        write_variants(run, variants)
+        run.summary.unlink(missing_ok=True)  # from a shorter horizon: the run is not finished
+    except OSError as err:
+        raise UserError(f"cannot write the run directory {run.root}: {one_line(err)}") from None
+
+    pack = build_pack(variants)
+    cfg = pack.cfg
+    L = cfg.chunk_iterations
+    n_chunks = cfg.total_iterations // L
+    agents = len(pack.labels)
+    mesh = agent_mesh(agents)
+    pack.specs = shard_agents(pack.specs, mesh)
+    mngr = checkpointing.manager(run.checkpoints, cfg.train.keep_checkpoints)
+    start = mngr.latest_step() or 0
+    meta = checkpointing.read_meta(mngr, start) if start else {}
+    say(f"{cfg.name}: {agents} agent(s) x {cfg.train.num_envs} envs, {n_chunks} chunks of {L} "
+        f"iterations" + (f"; continuing after chunk {start}" if start else ""))
+    state = shard_agents(pack.trainer.init(pack.specs), mesh)
+    if start:
+        state = shard_agents(checkpointing.restore(mngr, start, state), mesh)
+    train_s, compile_s = meta.get("train_s", 0.0), meta.get("compile_s")
+    sessions = meta.get("sessions", 0) + 1
+    if start < n_chunks:
+        stop.phase = "while compiling"
+        say("compiling the training program (tens of seconds on a CPU)…")
+        t0 = time.perf_counter()
+        compiled = pack.trainer.run_chunk.lower(state, pack.specs, L).compile()
+        compile_s = time.perf_counter() - t0
+        say(f"compiled in {compile_s:.1f} s")
+        stop.phase = "while training"
+        stop.deferring = True
+        try:
+            state, train_s = _loop(pack, run, state, compiled, mngr, start, n_chunks, train_s,
+                                   {"compile_s": compile_s, "sessions": sessions}, progress,
+                                   stop, again, mesh)
+        finally:
+            stop.deferring = False
+
+    stop.phase = "while saving the policies"
+    save_policy(run, state, pack)
+    summary = _summary(run, pack, train_s, compile_s, sessions, t_session, mesh is not None)
+    for warning in summary["warnings"]:
+        say(f"warning: {warning}")
+    if cfg.train.evaluate:
+        stop.phase = "while evaluating"
+        say(f"evaluating {agents} agent(s) on the SPEC §7 ramp (50 commands from rest)…")
+        t0 = time.perf_counter()
+        finished = LoadedRun(cfg, pack.env, pack.trainer, pack.specs, pack.labels,
+                             state.agent.policy_params, history(run.metrics, agents))
+        summary["eval"] = evaluate_run(run.root, finished)["summary"]
+        say(f"evaluated in {time.perf_counter() - t0:.1f} s")
+    write_json(run.summary, summary)  # last: its presence marks the run finished
+    return summary
+
+
+def _loop(pack: Pack, run: RunDir, state: TrainState, compiled: Any, mngr: Any, start: int,
+          n_chunks: int, train_s: float, meta: dict[str, Any], progress: bool, stop: StopFlag,
+          again: str, mesh: Any) -> tuple[TrainState, float]:
+    """Chunks `start`..`n_chunks` with logging, checkpoints, the divergence guard and the stop
+    flag; returns the final state and the training seconds summed over all sessions."""
+    cfg = pack.cfg
+    L = cfg.chunk_iterations
+    env_steps_per_chunk = len(pack.labels) * cfg.train.num_envs * L
+    log = MetricsLog(run.root, pack.labels, start)
+    bar = tqdm(total=n_chunks, initial=start, unit="chunk", disable=not progress,
+               desc=f"{cfg.name} x{len(pack.labels)}", dynamic_ncols=True)
+    try:
+        for chunk in range(start, n_chunks):
+            t0 = time.perf_counter()
+            new_state, summary = compiled(state, pack.specs)
+            summary = jax.device_get(summary)
+            dt = time.perf_counter() - t0
+            train_s += dt
+            problem = _divergence(summary, pack.labels, chunk * L, L)
+            if problem:
+                last = mngr.latest_step()
+                keep = (f"last good checkpoint: {run.checkpoints}/{last} (iteration {last * L})"
+                        if last is not None else "no checkpoint was written before it")
+                raise DivergenceError(f"training diverged: {problem}; {keep}")
+            state = shard_agents(new_state, mesh)  # a no-op but for zero-size MJX fields
+            log.write(chunk + 1, summary, {"wall_s": round(dt, 4),
+                                           "env_steps_per_s": env_steps_per_chunk / dt})
+            bar.set_postfix({"env steps/s": f"{env_steps_per_chunk / dt:,.0f}",
+                             "reward": f"{np.mean(summary['reward_true']):.2f}",
+                             "expert p": f"{np.mean(summary['expert_weight']):.2f}"})
+            bar.update(1)
+            done = chunk + 1 == n_chunks
+            if done or stop.signum is not None or (chunk + 1) % cfg.train.checkpoint_every == 0:
+                checkpointing.save(mngr, chunk + 1, state, {
+                    "chunk": chunk + 1, "iteration": (chunk + 1) * L, "labels": pack.labels,
+                    "train_s": train_s, **meta}, cfg.train.checkpoint_replay)
+            if stop.signum is not None and not done:
+                raise Stopped(f"stopped after chunk {chunk + 1}/{n_chunks}; checkpoint written. "
+                              f"Resume with: {again}")
+    except checkpointing.CheckpointError as err:
+        last = mngr.latest_step()
+        raise UserError(f"{err}; free space (or fix the folder's permissions) and resume with: "
+                        f"{again} (continues from checkpoint {last or 0})") from None
+    finally:
+        bar.close()
+        log.close()
+    return state, train_s
 
 
 def _divergence(summary: dict[str, np.ndarray], labels: list[str], chunk_start: int,
@@ -193,155 +286,64 @@ def _divergence(summary: dict[str, np.ndarray], labels: list[str], chunk_start: 
     return None
 
 
-def train(variants: list[Variant], run_dir: str | Path, resume: bool = False,
-          overwrite: bool = False, progress: bool = True) -> dict[str, Any]:
-    """Train (or continue) the pack in `run_dir`; returns the summary written to summary.json."""
-    run_dir = Path(run_dir)
-    if resume:
-        saved = read_variants(run_dir)
-        _check_resume(saved, variants)
-        if checkpointing.latest_step(run_dir / "checkpoints") is None:
-            raise RunError(f"resume: {run_dir}/checkpoints holds no complete checkpoint")
-    elif (run_dir / "variants.yaml").exists() and not overwrite:
-        raise RunError(f"{run_dir} already holds a run; pass --resume to continue it or "
-                       "--overwrite to replace it")
-    elif overwrite and run_dir.exists():
-        shutil.rmtree(run_dir)
-    pack = build_pack(variants)
+def update_warnings(pack: Pack, updates_done: list[int], sessions: int) -> list[str]:
+    """One line per agent that did far fewer gradient updates than configured."""
     cfg = pack.cfg
-    mesh = agent_mesh(len(pack.labels))
-    pack.specs = shard_agents(pack.specs, mesh)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "variants.yaml").write_text(yaml.safe_dump(_variants_dump(variants),
-                                                          sort_keys=False))
-    C.save(cfg, run_dir / "config.yaml")
+    configured = cfg.total_iterations * cfg.agent.updates_per_step
+    wait = -(-max(cfg.agent.learning_starts, cfg.agent.batch_size) // cfg.train.num_envs)
+    out = []
+    for label, done in zip(pack.labels, updates_done, strict=True):
+        if done < UPDATE_WARNING_FRACTION * configured:
+            why = (f"updates wait for agent.learning_starts {cfg.agent.learning_starts} stored "
+                   f"transitions, {wait} of the {cfg.total_iterations} iterations")
+            if not cfg.train.checkpoint_replay and sessions > 1:
+                why += ", again after every resume (train.checkpoint_replay is false)"
+            out.append(f"{label} did only {done} of its {configured} configured gradient updates "
+                       f"({done / configured:.0%}): {why}; train longer (--episodes) or lower "
+                       "agent.learning_starts")
+    return out
 
-    mngr = checkpointing.manager(run_dir / "checkpoints", cfg.train.keep_checkpoints)
-    L = cfg.chunk_iterations
-    n_chunks = cfg.total_iterations // L
-    t_start = time.perf_counter()
-    state = shard_agents(pack.trainer.init(pack.specs), mesh)
-    start_chunk = 0
-    if resume:
-        start_chunk = mngr.latest_step()
-        meta = checkpointing.read_meta(mngr, start_chunk)
-        state = shard_agents(checkpointing.restore(mngr, start_chunk, state), mesh)
-        elapsed_before = meta.get("train_seconds", 0.0)
-    else:
-        elapsed_before = 0.0
-    log = MetricsLog(run_dir, pack.labels, start_chunk if resume else None)
-    t0 = time.perf_counter()
-    compiled = pack.trainer.run_chunk.lower(state, pack.specs, L).compile()
-    compile_s = time.perf_counter() - t0
+
+def _summary(run: RunDir, pack: Pack, train_s: float, compile_s: float | None, sessions: int,
+             t_session: float, sharded: bool) -> dict[str, Any]:
+    """summary.json: sizes, speeds over all sessions, updates and the last chunk's metrics."""
+    cfg = pack.cfg
     agents = len(pack.labels)
-    env_steps_per_chunk = agents * cfg.train.num_envs * L
-
-    def save(chunk: int) -> None:
-        checkpointing.save(mngr, chunk, state, {
-            "chunk": chunk, "iteration": chunk * L, "labels": pack.labels,
-            "train_seconds": elapsed_before + time.perf_counter() - t_start,
-            "variants": _variants_dump(variants)}, cfg.train.checkpoint_replay)
-
-    bar = tqdm(total=n_chunks, initial=start_chunk, unit="chunk", disable=not progress,
-               desc=f"{cfg.name} x{agents} agents", dynamic_ncols=True)
-    last_summary: dict[str, np.ndarray] = {}
-    train_s = 0.0
-    with _StopFlag() as stop:
-        for chunk in range(start_chunk, n_chunks):
-            t0 = time.perf_counter()
-            new_state, summary = compiled(state, pack.specs)
-            summary = jax.device_get(summary)
-            dt = time.perf_counter() - t0
-            train_s += dt
-            problem = _divergence(summary, pack.labels, chunk * L, L)
-            if problem:
-                bar.close()
-                log.close()
-                last = mngr.latest_step()
-                keep = (f"last good checkpoint: {run_dir}/checkpoints/{last} (iteration {last * L})"
-                        if last is not None else "no checkpoint was written before it")
-                raise DivergenceError(f"training diverged: {problem}; {keep}")
-            state = shard_agents(new_state, mesh)  # a no-op but for zero-size MJX fields
-            log.write(chunk + 1, summary, {"wall_s": round(dt, 4),
-                                           "env_steps_per_s": env_steps_per_chunk / dt})
-            last_summary = summary
-            bar.set_postfix(steps_s=f"{env_steps_per_chunk / dt:,.0f}",
-                            r_true=f"{np.mean(summary['reward_true']):.2f}",
-                            p=f"{np.mean(summary['expert_weight']):.2f}")
-            bar.update(1)
-            done = chunk + 1 == n_chunks
-            if done or stop.signum is not None or (chunk + 1) % cfg.train.checkpoint_every == 0:
-                save(chunk + 1)
-            if stop.signum is not None and not done:
-                bar.close()
-                log.close()
-                raise KeyboardInterrupt(
-                    f"stopped after chunk {chunk + 1}/{n_chunks}; checkpoint written. Resume with:"
-                    f" python train.py --resume {run_dir}")
-    bar.close()
-    log.close()
-    save_policy(run_dir, state, pack)
-    summary = {
+    hist = history(run.metrics, agents)
+    if not all(hist):
+        raise UserError(f"{run.metrics} lost rows of some agents; the summary cannot be written "
+                        f"(delete {run.checkpoints} and resume to train again)")
+    final = {k: [float(h[k][-1]) for h in hist] for k in hist[0] if k not in ("chunk", "agent")}
+    updates_done = [int(np.nansum(h["updates_done"])) for h in hist]
+    return {
         "name": cfg.name, "labels": pack.labels, "agents": agents,
-        "num_envs": cfg.train.num_envs, "chunks": n_chunks, "iterations": n_chunks * L,
-        "env_steps_per_agent": int(np.asarray(last_summary.get("env_steps", [0]))[0]) if
-        last_summary else None,
-        "episodes_per_agent": [int(x) for x in np.asarray(last_summary.get("episodes", []))],
-        "compile_s": compile_s, "train_s_this_session": train_s,
-        "env_steps_per_s": (env_steps_per_chunk * (n_chunks - start_chunk) / train_s
+        "num_envs": cfg.train.num_envs, "chunks": cfg.total_iterations // cfg.chunk_iterations,
+        "iterations": cfg.total_iterations,
+        "env_steps_per_agent": int(final["env_steps"][0]),
+        "episodes_per_agent": [int(x) for x in final["episodes"]],
+        "updates": {"configured_per_agent": cfg.total_iterations * cfg.agent.updates_per_step,
+                    "done_per_agent": updates_done},
+        "warnings": update_warnings(pack, updates_done, sessions),
+        "compile_s": compile_s, "train_s": train_s,
+        "env_steps_per_s": (agents * cfg.train.num_envs * cfg.total_iterations / train_s
                             if train_s else None),
-        "wall_s_this_session": time.perf_counter() - t_start,
+        "sessions": sessions, "wall_s_this_session": time.perf_counter() - t_session,
         "device": str(jax.devices()[0].device_kind), "devices": jax.device_count(),
-        "sharded_over_devices": mesh is not None,
-        "final": {k: np.asarray(v).tolist() for k, v in last_summary.items()
-                  if k not in ("first_nonfinite",)},
+        "sharded_over_devices": sharded, "final": final,
     }
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
-    if cfg.train.evaluate:
-        from kamma_jax.evaluate import evaluate_run
-        finished = LoadedRun(cfg, pack.env, pack.trainer, pack.specs, pack.labels,
-                             state.agent.policy_params, history(run_dir / "metrics.csv", agents))
-        summary["eval"] = evaluate_run(run_dir, finished)["summary"]
-    return summary
 
 
-def save_policy(run_dir: Path, state: TrainState, pack: Pack) -> None:
-    """The final actors (stacked over agents) and what is needed to use them."""
+def save_policy(run: RunDir, state: TrainState, pack: Pack) -> None:
+    """The final policies (stacked over agents) and what is needed to use them."""
     import orbax.checkpoint as ocp
 
-    path = (run_dir / "policy").absolute()
     ckpt = ocp.StandardCheckpointer()
-    ckpt.save(path, jax.device_get(state.agent.policy_params), force=True)
+    ckpt.save(run.policy.absolute(), jax.device_get(state.agent.policy_params), force=True)
     ckpt.wait_until_finished()
-    (run_dir / "policy.json").write_text(json.dumps({
+    write_json(run.policy_info, {
+        "load": f"kamma_jax.policy.load({str(run.root)!r}, agent=i) -> .act(obs) gives the four "
+                "wheel torques in N m",
         "labels": pack.labels, "hidden": list(pack.cfg.agent.hidden),
         "action_dims": [int(m.sum()) for m in np.asarray(pack.specs.action_mask)],
         "observation": "v_cmd, omega_cmd, e_v, e_omega, a_v, a_omega",
-        "output": "sigmoid slots in [0, 1] of the normalised observation ((obs - mean) / std, "
-                  "std floored at 1e-3); first action_dim slots used, torque = T_min + u "
-                  "(T_max - T_min) through the 1D/2D/4D wheel mapping"}, indent=1))
-
-
-@dataclass
-class LoadedRun:
-    """A run directory's pack with its latest actors and logged history (for evaluation)."""
-
-    cfg: C.ExperimentConfig
-    env: SkidSteerEnv
-    trainer: Trainer
-    specs: AgentSpec
-    labels: list[str]
-    policy_params: Any
-    history: list[dict[str, np.ndarray]]
-
-
-def load_run(run_dir: Path) -> LoadedRun:
-    """Rebuild a run's pack and restore its latest checkpoint."""
-    pack = build_pack(read_variants(run_dir))
-    mngr = checkpointing.manager(run_dir / "checkpoints", pack.cfg.train.keep_checkpoints)
-    step = mngr.latest_step()
-    if step is None:
-        raise RunError(f"{run_dir}/checkpoints holds no complete checkpoint to evaluate")
-    state = checkpointing.restore(mngr, step, pack.trainer.init(pack.specs))
-    return LoadedRun(pack.cfg, pack.env, pack.trainer, pack.specs, pack.labels,
-                     state.agent.policy_params, history(run_dir / "metrics.csv", len(pack.labels)))
+        "torques": "fl, rl, fr, rr in N m, within [robot.torque_min, robot.torque_max]"})

@@ -45,7 +45,7 @@ def tiny_cfg() -> C.ExperimentConfig:
 
 @pytest.fixture(scope="session")
 def tiny_trainer(tiny_cfg):
-    from kamma_jax.runner import make_env
+    from kamma_jax.packs import make_env
     from kamma_jax.trainer import Trainer
 
     return Trainer(make_env(tiny_cfg), tiny_cfg)

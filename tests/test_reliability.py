@@ -76,7 +76,7 @@ def test_sigterm_then_resume_equals_uninterrupted(cfg_file, reference, tmp_path)
 
 
 def test_kill_9_leaves_a_loadable_checkpoint(cfg_file, tmp_path):
-    from kamma_jax.runner import load_run
+    from kamma_jax.packs import load_run
 
     run_dir = tmp_path / "killed"
     proc = subprocess.Popen(train_cmd("--config", str(cfg_file), "--run-dir", str(run_dir)),
@@ -92,7 +92,7 @@ def test_truncated_checkpoint_gives_a_clear_error(reference, tmp_path):
     import shutil
 
     from kamma_jax.checkpointing import CheckpointError
-    from kamma_jax.runner import load_run
+    from kamma_jax.packs import load_run
 
     run_dir = tmp_path / "corrupt"
     shutil.copytree(reference, run_dir)
@@ -106,7 +106,7 @@ def test_truncated_checkpoint_gives_a_clear_error(reference, tmp_path):
 
 
 def test_injected_nan_stops_with_location_and_keeps_last_checkpoint(cfg_file, tmp_path):
-    from kamma_jax.runner import load_run
+    from kamma_jax.packs import load_run
 
     run_dir = tmp_path / "nan"
     # Updates start after chunk 2 is checkpointed; a 1e30 learning rate then overflows.

@@ -1,0 +1,57 @@
+"""User errors and how every command line reports them: one line, exit status 2.
+
+A `UserError` is a problem the user can fix (a bad value, a run directory in the wrong state, an
+unreadable checkpoint, a full disk); its message names the bad value and what to do. Anything
+else is a bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+from collections.abc import Callable, Iterator
+
+EXIT_DIVERGED = 1
+EXIT_USER_ERROR = 2
+EXIT_INTERRUPTED = 130
+
+
+class UserError(Exception):
+    """A problem the user can fix; the message names the bad value and what to do."""
+
+
+def one_line(err: BaseException) -> str:
+    """The first line of an exception's message (library errors often span many lines)."""
+    text = str(err).strip()
+    return text.splitlines()[0] if text else type(err).__name__
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage block) and exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(EXIT_USER_ERROR, f"error: {message} (see {self.prog} --help)\n")
+
+
+@contextlib.contextmanager
+def reading_input() -> Iterator[None]:
+    """Validation errors of configs, grids and flags (ValueError, FileNotFoundError) inside the
+    block become UserErrors; use it only around code that reads user input."""
+    try:
+        yield
+    except (ValueError, FileNotFoundError) as err:
+        raise UserError(one_line(err)) from None
+
+
+def run_command(main: Callable[[], int]) -> int:
+    """Run a command's `main`: a UserError prints `error: ...` and gives status 2, Ctrl-C or
+    SIGTERM gives 130 with the interruption's message; other exceptions keep their traceback."""
+    try:
+        return main()
+    except UserError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt as stop:
+        print(str(stop) or "interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED

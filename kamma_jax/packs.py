@@ -1,0 +1,129 @@
+"""Packs: variants x seeds that share one compiled program, built from configs or from a run
+directory, with their agents laid out over the devices."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from tqdm import tqdm
+
+from envs import SkidSteerEnv
+from kamma_jax import checkpointing
+from kamma_jax import config as C
+from kamma_jax.errors import UserError
+from kamma_jax.run_logging import history
+from kamma_jax.rundir import RunDir, Variant, read_variants
+from kamma_jax.trainer import AgentSpec, Trainer, stack_specs
+
+STATIC_AGENT_FIELDS = ("hidden", "actor_lr", "critic_lr", "batch_size", "updates_per_step",
+                       "learning_starts", "critic_heads")
+
+
+def single(cfg: C.ExperimentConfig) -> list[Variant]:
+    """The pack of `train.py`: one variant, `num_seeds` consecutive seeds."""
+    seeds = tuple(cfg.train.seed + i for i in range(cfg.train.num_seeds))
+    return [Variant(cfg.name, cfg, seeds)]
+
+
+def shape_key(cfg: C.ExperimentConfig) -> tuple:
+    """Everything that fixes array shapes or compiled constants; packs must agree on it."""
+    return (cfg.robot, dataclasses.replace(cfg.task, action_dim=4),
+            tuple(getattr(cfg.agent, f) for f in STATIC_AGENT_FIELDS), cfg.train.num_envs,
+            cfg.total_iterations, cfg.chunk_iterations)
+
+
+def make_env(cfg: C.ExperimentConfig) -> SkidSteerEnv:
+    """The four-wheel env the trainer drives (learner action spaces are embedded in it)."""
+    return SkidSteerEnv(cfg.robot, dataclasses.replace(cfg.task, action_dim=4))
+
+
+@dataclass
+class Pack:
+    """Variants, their agents, and the compiled trainer they share."""
+
+    variants: list[Variant]
+    env: SkidSteerEnv
+    trainer: Trainer
+    specs: AgentSpec
+    labels: list[str]
+
+    @property
+    def cfg(self) -> C.ExperimentConfig:
+        return self.variants[0].cfg
+
+
+def build_pack(variants: list[Variant]) -> Pack:
+    """Check the variants can share one program and build it (nothing compiles yet)."""
+    if not variants:
+        raise UserError("no variants to train")
+    base = variants[0].cfg
+    for v in variants[1:]:
+        if shape_key(v.cfg) != shape_key(base):
+            diff = [f for f in C.differing_fields(base, v.cfg)
+                    if f.split(".")[0] in ("robot", "train") or f.split(".")[-1] in
+                    (*STATIC_AGENT_FIELDS, "critics", "core")]
+            raise UserError(f"variant {v.name!r} cannot share a program with {variants[0].name!r}:"
+                            f" {', '.join(diff)} differ")
+    allocated = max(v.cfg.agent.replay_capacity for v in variants)
+    env = make_env(base)
+    trainer = Trainer(env, base, allocated)
+    specs, labels = [], []
+    for v in variants:
+        for s in v.seeds:
+            specs.append(AgentSpec.from_config(v.cfg, s))
+            labels.append(f"{v.name}/seed{s}")
+    return Pack(variants, env, trainer, stack_specs(specs), labels)
+
+
+def agent_mesh(num_agents: int) -> Mesh | None:
+    """A 1-D mesh over all devices (all hosts under jax.distributed) for the agent axis, or None
+    on one device or when the agents do not split evenly over the devices."""
+    devices = jax.devices()
+    if len(devices) == 1:
+        return None
+    if num_agents % len(devices):
+        tqdm.write(f"note: {num_agents} agents do not split evenly over {len(devices)} devices; "
+                   "running on the first device only")
+        return None
+    return Mesh(np.array(devices), ("agents",))
+
+
+def shard_agents(tree: Any, mesh: Mesh | None) -> Any:
+    """Place every leaf's leading (agent) axis across the mesh; agents never communicate, so
+    the compiled program runs each device's agents independently."""
+    if mesh is None:
+        return tree
+    sharding = NamedSharding(mesh, PartitionSpec("agents"))
+    return jax.device_put(tree, sharding)
+
+
+@dataclass
+class LoadedRun:
+    """A run directory's pack with its latest policies and logged history (for evaluation)."""
+
+    cfg: C.ExperimentConfig
+    env: SkidSteerEnv
+    trainer: Trainer
+    specs: AgentSpec
+    labels: list[str]
+    policy_params: Any
+    history: list[dict[str, np.ndarray]]
+
+
+def load_run(run_dir: Any) -> LoadedRun:
+    """Rebuild a run's pack and restore its latest checkpoint."""
+    run = RunDir(run_dir)
+    pack = build_pack(read_variants(run))
+    step = checkpointing.latest_step(run.checkpoints)
+    if step is None:
+        raise UserError(f"{run.checkpoints} holds no complete checkpoint yet; let the run write "
+                        f"one (python train.py --resume {run.root})")
+    mngr = checkpointing.manager(run.checkpoints, pack.cfg.train.keep_checkpoints)
+    state = checkpointing.restore(mngr, step, pack.trainer.init(pack.specs))
+    return LoadedRun(pack.cfg, pack.env, pack.trainer, pack.specs, pack.labels,
+                     state.agent.policy_params, history(run.metrics, len(pack.labels)))

@@ -1,0 +1,79 @@
+"""A trained policy from a run directory: wheel torques in N·m for an observation.
+
+    from kamma_jax import policy
+    pi = policy.load("runs/kamma-gv", agent=0)       # or agent="kamma-gv/seed20"
+    pi.act([1.5, 0.0, 1.5, 0.0, 0.0, 0.0])           # -> 4 torques [fl, rl, fr, rr] in N·m
+
+The observation is (v_cmd, omega_cmd, e_v, e_omega, a_v, a_omega) (`envs.OBS_FIELDS`); a batch
+of shape (n, 6) gives (n, 4). The run's saved policies are stacked over its agents; `load` picks
+one and hides the 4-slot actor layout, the observation normaliser and the torque mapping.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import jax
+import numpy as np
+
+from envs import SkidSteerEnv, action_to_torques
+from kamma_jax import config as C
+from kamma_jax.errors import UserError, one_line
+from kamma_jax.packs import build_pack
+from kamma_jax.rundir import RunDir, read_variants
+
+
+@dataclass(frozen=True)
+class Policy:
+    """One trained agent of a run: its label, config and env, and how it acts."""
+
+    label: str
+    cfg: C.ExperimentConfig
+    env: SkidSteerEnv
+    action_fn: Callable[[jax.Array], jax.Array]
+    """Observation -> the env's brax action in [-1, 1]^4; a JAX function (use it under jit)."""
+
+    def action(self, obs: Any) -> np.ndarray:
+        """The env's brax action in [-1, 1]^4 (what `env.step` takes)."""
+        return np.asarray(self.action_fn(np.asarray(obs, np.float32)))
+
+    def act(self, obs: Any) -> np.ndarray:
+        """Wheel torques [fl, rl, fr, rr] in N·m for one observation (6,) or a batch (n, 6)."""
+        return np.asarray(action_to_torques(self.action(obs), self.cfg.robot))
+
+
+def _agent_index(labels: list[str], agent: int | str) -> int:
+    if isinstance(agent, str):
+        if agent not in labels:
+            raise UserError(f"agent {agent!r} is not in this run; its agents are "
+                            f"{', '.join(labels)}")
+        return labels.index(agent)
+    if not 0 <= agent < len(labels):
+        raise UserError(f"agent {agent} does not exist; this run has agents 0..{len(labels) - 1} "
+                        f"({', '.join(labels)})")
+    return agent
+
+
+def load(run_dir: Any, agent: int | str = 0) -> Policy:
+    """The saved final policy of agent `agent` (index or label) of a finished run."""
+    run = RunDir(run_dir)
+    pack = build_pack(read_variants(run))
+    i = _agent_index(pack.labels, agent)
+    if not run.policy.is_dir():
+        raise UserError(f"{run.root} has no saved policy yet (it is written when training "
+                        f"ends); finish the run with python train.py --resume {run.root}")
+    import orbax.checkpoint as ocp
+
+    template = jax.eval_shape(pack.trainer.init, pack.specs).agent.policy_params
+    try:
+        params = ocp.StandardCheckpointer().restore(run.policy.absolute(), template)
+    except Exception as err:  # orbax raises many types for unreadable files
+        raise UserError(f"{run.policy} is unreadable ({type(err).__name__}: {one_line(err)}); "
+                        f"delete it and run python train.py --resume {run.root} to write it "
+                        "again") from None
+    mine, spec = jax.tree.map(lambda x: x[i], (params, pack.specs))
+    act = jax.jit(lambda obs: pack.trainer.deterministic_action(mine, spec, obs))
+    variant = next(v for v in pack.variants if pack.labels[i].startswith(f"{v.name}/"))
+    return Policy(pack.labels[i], variant.cfg, pack.env, act)
