@@ -23,7 +23,7 @@ EPILOG = """\
 while it runs: a line per phase (compiling, with its time; training; evaluating), and a progress
 bar per chunk of iterations: `env steps/s` = environment steps per second over all agents and
 envs in the last chunk; `reward` = mean true (unshaped) reward per env step in the last chunk
-(0 is perfect tracking without the bonus); `expert p` = the expert weight p_t of the schedule
+(at best task.bonus, 0.2: no error, inside the tolerance); `expert p` = the expert weight p_t of the schedule
 (1: the expert drives every step, 0: the agent alone). The ETA leaves out compilation.
 
 exit status: 0 done (or the run was already complete); 1 training diverged (the message names
@@ -37,7 +37,7 @@ def parser() -> argparse.ArgumentParser:
     from kamma_jax.errors import ArgumentParser
 
     helps = C.field_help()
-    ap = ArgumentParser(description=__doc__, epilog=EPILOG,
+    ap = ArgumentParser(prog="train.py", description=__doc__, epilog=EPILOG,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", help="YAML experiment file (see configs/); default: field defaults")
     for flag, (field, typ) in FLAGS.items():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -48,12 +49,17 @@ def save(mngr: ocp.CheckpointManager, step: int, state: TrainState, meta: dict[s
     items = _split(jax.device_get(state), with_replay)
     args = {k: ocp.args.StandardSave(v) for k, v in items.items()}
     args["meta"] = ocp.args.JsonSave(meta)
+    absl_log = logging.getLogger("absl")  # orbax logs a failed write's traceback from its thread
+    level = absl_log.level
+    absl_log.setLevel(logging.CRITICAL)
     try:
         mngr.save(step, args=ocp.args.Composite(**args))
         mngr.wait_until_finished()
     except Exception as err:  # a full disk or a lost mount surfaces as many types
         raise CheckpointError(f"writing checkpoint {step} to {mngr.directory} failed "
                               f"({type(err).__name__}: {one_line(err)})") from err
+    finally:
+        absl_log.setLevel(level)
 
 
 def latest_step(directory: Path) -> int | None:

@@ -291,11 +291,11 @@ def load(path: str | Path) -> ExperimentConfig:
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as err:
-        raise ValueError(f"config file {path} is not valid YAML: {_yaml_problem(err)}") from None
+        raise ValueError(f"config file {path} is not valid YAML: {yaml_problem(err)}") from None
     return from_dict(data or {})
 
 
-def _yaml_problem(err: yaml.YAMLError) -> str:
+def yaml_problem(err: yaml.YAMLError) -> str:
     """What is wrong and where, in one line (PyYAML's messages span several)."""
     mark = getattr(err, "problem_mark", None)
     where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -327,7 +327,7 @@ def override(cfg: ExperimentConfig, assignments: list[str]) -> ExperimentConfig:
             node[parts[-1]] = yaml.safe_load(raw)
         except yaml.YAMLError as err:
             raise ValueError(f"--set {item!r}: the value is not valid YAML "
-                             f"({_yaml_problem(err)})") from None
+                             f"({yaml_problem(err)})") from None
     return from_dict(data)
 
 

@@ -156,8 +156,9 @@ def evaluate_run(run_dir: str | Path, run: LoadedRun | None = None) -> dict[str,
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = ArgumentParser(description="Evaluate a run directory's latest checkpoint on the "
-                                 "SPEC §7 ramp and write RUN_DIR/eval.json.")
+    ap = ArgumentParser(prog="python -m kamma_jax.evaluate",
+                        description="Evaluate a run directory's latest checkpoint on the SPEC §7 "
+                                    "ramp and write RUN_DIR/eval.json.")
     ap.add_argument("run_dir")
     args = ap.parse_args(argv)
     run = load_run(args.run_dir)

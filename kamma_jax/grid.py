@@ -20,7 +20,7 @@ import numpy as np
 import yaml
 
 from kamma_jax import config as C
-from kamma_jax.errors import ArgumentParser, UserError, one_line, reading_input, run_command
+from kamma_jax.errors import ArgumentParser, UserError, reading_input, run_command
 from kamma_jax.evaluate import GRADE_ORDER, METRICS, STABILITY_RULE, _jsonable
 from kamma_jax.rundir import RunDir, Variant, write_text
 
@@ -54,7 +54,7 @@ def load_grid(name_or_path: str, seeds: int | None = None, episodes: int | None 
     try:
         raw = yaml.safe_load(path.read_text())
     except yaml.YAMLError as err:
-        raise ValueError(f"grid {path} is not valid YAML: {one_line(err)}") from None
+        raise ValueError(f"grid {path} is not valid YAML: {C.yaml_problem(err)}") from None
     if not isinstance(raw, dict) or not isinstance(raw.get("variants"), dict):
         raise ValueError(f"grid {path} must be a mapping with a 'variants' mapping of name: "
                          "config path")
@@ -198,7 +198,7 @@ def tables_md(results: dict[str, Any], tables: dict[str, list[str]]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = ArgumentParser(description=__doc__,
+    ap = ArgumentParser(prog="python -m kamma_jax.grid", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("grid", help="grid name in configs/grids/ or a YAML path")
     ap.add_argument("--out", required=True, help="output directory")

@@ -32,12 +32,17 @@ class Policy:
     label: str
     cfg: C.ExperimentConfig
     env: SkidSteerEnv
-    action_fn: Callable[[jax.Array], jax.Array]
-    """Observation -> the env's brax action in [-1, 1]^4; a JAX function (use it under jit)."""
+    params: Any
+    """This agent's parameters (actor, normaliser and action layout): a pytree."""
+    apply: Callable[[Any, jax.Array], jax.Array]
+    """(params, observation) -> the env's brax action in [-1, 1]^4; pure, for use under jit."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_jitted", jax.jit(self.apply))
 
     def action(self, obs: Any) -> np.ndarray:
         """The env's brax action in [-1, 1]^4 (what `env.step` takes)."""
-        return np.asarray(self.action_fn(np.asarray(obs, np.float32)))
+        return np.asarray(self._jitted(self.params, np.asarray(obs, np.float32)))
 
     def act(self, obs: Any) -> np.ndarray:
         """Wheel torques [fl, rl, fr, rr] in N·m for one observation (6,) or a batch (n, 6)."""
@@ -73,7 +78,7 @@ def load(run_dir: Any, agent: int | str = 0) -> Policy:
         raise UserError(f"{run.policy} is unreadable ({type(err).__name__}: {one_line(err)}); "
                         f"delete it and run python train.py --resume {run.root} to write it "
                         "again") from None
-    mine, spec = jax.tree.map(lambda x: x[i], (params, pack.specs))
-    act = jax.jit(lambda obs: pack.trainer.deterministic_action(mine, spec, obs))
+    mine = jax.tree.map(lambda x: x[i], (params, pack.specs))
     variant = next(v for v in pack.variants if pack.labels[i].startswith(f"{v.name}/"))
-    return Policy(pack.labels[i], variant.cfg, pack.env, act)
+    return Policy(pack.labels[i], variant.cfg, pack.env, mine,
+                  lambda p, obs: pack.trainer.deterministic_action(p[0], p[1], obs))

@@ -12,10 +12,12 @@ OSMesa; it needs `pip install -e ".[video]"` for the MP4 encoder.
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import os
 import sys
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -39,15 +41,21 @@ VIDEO_FPS = 30
 def episodes(pi: policy_lib.Policy, v_cmd: float) -> dict[str, dict[str, np.ndarray]]:
     """Speed (steps,), torques (steps, 4) and yaw rate (steps,) of the agent's and the
     Controller's episode from rest on `v_cmd`."""
-    env, steps = pi.env, pi.cfg.robot.episode_steps
+    return jax.tree.map(np.asarray, _episodes_fn(pi.env, pi.apply, pi.cfg.robot.episode_steps)(
+        pi.params, jnp.float32(v_cmd)))
 
+
+@functools.cache
+def _episodes_fn(env: Any, apply: Callable[[Any, jax.Array], jax.Array], steps: int) -> Callable:
+    """Jitted (params, v_cmd) -> both episodes; one compilation per policy, any command."""
     @jax.jit
-    def both(v):
+    def both(params, v):
+        acts = {"agent": lambda obs: apply(params, obs), "controller": env.expert_action}
         return {name: dict(zip(("speed", "torques", "yaw_rate"),
                                episode_from_rest(env, act, v, steps), strict=True))
-                for name, act in (("agent", pi.action_fn), ("controller", env.expert_action))}
+                for name, act in acts.items()}
 
-    return jax.tree.map(np.asarray, both(jnp.float32(v_cmd)))
+    return both
 
 
 def figure(eps: dict[str, dict[str, np.ndarray]], v_cmd: float, dt: float, title: str,
@@ -136,6 +144,8 @@ def video(pi: policy_lib.Policy, ep: dict[str, np.ndarray], path: Path) -> None:
     model = _scene_model(pi.cfg.robot)
     data = mujoco.MjData(model)
     scene = mujoco.MjvScene(model, maxgeom=1000)
+    for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION):
+        scene.flags[flag] = False  # software GL renders them 10x slower than the rest
     mjr = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
     mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, mjr)
     camera = mujoco.MjvCamera()
@@ -165,7 +175,8 @@ def video(pi: policy_lib.Policy, ep: dict[str, np.ndarray], path: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = ArgumentParser(prog="python -m kamma_jax.rollout", description=__doc__,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run_dir", help="a finished run directory (it has policy/)")
     ap.add_argument("--v-cmd", type=float, default=1.5, help="commanded speed in m/s (default 1.5)")
     ap.add_argument("--agent", default="0", help="agent index or label (default 0)")

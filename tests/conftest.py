@@ -1,13 +1,29 @@
-"""Shared, compiled-once fixtures: the env and its jitted functions, a tiny trainer."""
+"""Shared, compiled-once fixtures: the env and its jitted functions, a tiny trainer, a tiny grid.
+
+Every test process (this one and the train.py / grid subprocesses, which inherit the
+environment) shares one persistent XLA compilation cache, so a program compiled once in the
+session is read back instead of compiled again: the same executable, so results are unchanged.
+"""
 
 from __future__ import annotations
 
+import atexit
 import dataclasses
+import os
+import shutil
+import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
-import jax
-import pytest
+_CACHE = tempfile.mkdtemp(prefix="kamma-jax-test-xla-cache-")
+atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", _CACHE)
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "-1")
+
+import jax  # noqa: E402  (after the cache settings, which JAX reads at import)
+import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -53,3 +69,13 @@ def tiny_trainer(tiny_cfg):
 
 def with_algo(cfg: C.ExperimentConfig, algo: str) -> C.ExperimentConfig:
     return dataclasses.replace(cfg, agent=dataclasses.replace(cfg.agent, algo=algo))
+
+
+@pytest.fixture(scope="session")
+def tiny_grid(tmp_path_factory) -> Path:
+    """The tiny grid (kamma + kamma-il, one seed, evaluated) run through its command line."""
+    out = tmp_path_factory.mktemp("grid")
+    res = subprocess.run([sys.executable, "-m", "kamma_jax.grid", "tiny", "--out", str(out),
+                          "--no-progress"], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    return out

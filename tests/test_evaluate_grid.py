@@ -4,12 +4,9 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from kamma_jax.evaluate import convergence, episode_metrics, reference_rows
 
@@ -54,15 +51,6 @@ def test_full_torque_bound_never_above_the_controller(env):
     assert bound.shape == (50,) and np.all(bound <= ctrl + 1e-6)
     # Bound at 1.0 m/s: from the analytic full-torque run-up (SPEC §2: about 0.33 on average).
     assert 0.3 < bound.mean() < 0.35
-
-
-@pytest.fixture(scope="module")
-def tiny_grid(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("grid")
-    res = subprocess.run([sys.executable, "-m", "kamma_jax.grid", "tiny", "--out", str(out),
-                          "--no-progress"], cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert res.returncode == 0, res.stderr
-    return out
 
 
 def test_grid_writes_every_file(tiny_grid):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import shutil
 import signal
 import subprocess
 import sys
@@ -56,6 +58,23 @@ def reference(cfg_file, tmp_path_factory) -> Path:
     return run_dir
 
 
+@pytest.fixture(scope="module")
+def short_cfg(cfg_file, tmp_path_factory) -> Path:
+    """cfg_file for 8 episodes: the same compiled program (chunks do not depend on the horizon)."""
+    path = tmp_path_factory.mktemp("cfg") / "short.yaml"
+    data = yaml.safe_load(cfg_file.read_text())
+    path.write_text(yaml.safe_dump({**data, "train": {**data["train"], "episodes": 8}}))
+    return path
+
+
+@pytest.fixture(scope="module")
+def short_reference(short_cfg, tmp_path_factory) -> Path:
+    run_dir = tmp_path_factory.mktemp("runs") / "short"
+    out = run("--config", str(short_cfg), "--run-dir", str(run_dir))
+    assert out.returncode == 0, out.stderr
+    return run_dir
+
+
 def test_sigterm_then_resume_equals_uninterrupted(cfg_file, reference, tmp_path):
     run_dir = tmp_path / "interrupted"
     proc = subprocess.Popen(train_cmd("--config", str(cfg_file), "--run-dir", str(run_dir)),
@@ -89,8 +108,6 @@ def test_kill_9_leaves_a_loadable_checkpoint(cfg_file, tmp_path):
 
 
 def test_truncated_checkpoint_gives_a_clear_error(reference, tmp_path):
-    import shutil
-
     from kamma_jax.checkpointing import CheckpointError
     from kamma_jax.packs import load_run
 
@@ -123,15 +140,129 @@ def test_injected_nan_stops_with_location_and_keeps_last_checkpoint(cfg_file, tm
 
 def test_existing_run_dir_is_refused_without_resume_or_overwrite(cfg_file, reference):
     out = run("--config", str(cfg_file), "--run-dir", str(reference))
-    assert out.returncode == 1 and "already holds a run" in out.stderr
+    assert out.returncode == 2
+    assert out.stderr == (f"error: {reference} already holds a run; pass --resume {reference} to "
+                          "continue it or --overwrite to replace it\n")
 
 
 def test_resume_with_another_config_names_the_fields(reference):
     out = run("--resume", str(reference), "--set", "agent.tau=0.5", "--num-envs", "8")
-    assert out.returncode == 1
-    assert "config differs from the saved run in agent.tau, train.num_envs" in out.stderr
+    assert out.returncode == 2
+    assert out.stderr == (f"error: resume {reference}: config differs from the saved run in "
+                          "agent.tau, train.num_envs; only train.episodes (a longer run) may "
+                          "change; use another run directory or --overwrite to change anything "
+                          "else\n")
 
 
 def test_resume_of_a_missing_run_is_a_clear_error(tmp_path):
     out = run("--resume", str(tmp_path / "nothing"))
-    assert out.returncode == 2 and "config.yaml does not exist" in out.stderr
+    assert out.returncode == 2
+    assert out.stderr == (f"error: {tmp_path / 'nothing'} does not exist; train a run first "
+                          "(python train.py ...)\n")
+
+
+TIMING = ("wall_s", "env_steps_per_s")
+
+
+def metrics(run_dir: Path) -> list[dict[str, str]]:
+    """metrics.csv rows without the wall-clock columns (which differ between any two runs)."""
+    from kamma_jax.run_logging import read_rows
+
+    return [{k: v for k, v in r.items() if k not in TIMING} for r in read_rows(run_dir / "metrics.csv")]
+
+
+def assert_same_policy(a: Path, b: Path) -> None:
+    for x, y in zip(jax.tree.leaves(policy(a)), jax.tree.leaves(policy(b)), strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+def snapshot(root: Path) -> dict[str, tuple[bytes, int]]:
+    """Every file's bytes and modification time."""
+    return {str(p.relative_to(root)): (p.read_bytes(), p.stat().st_mtime_ns)
+            for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def test_resume_of_a_finished_run_changes_nothing(short_reference):
+    before = snapshot(short_reference)
+    out = run("--resume", str(short_reference))
+    assert out.returncode == 0, out.stderr
+    assert out.stderr == (f"{short_reference} is complete (8 chunks, 8 episodes per agent): "
+                          "nothing to do. To train longer, add --episodes N with N > 8\n")
+    assert out.stdout.startswith(f"done: {short_reference} — ")
+    assert snapshot(short_reference) == before
+
+
+def test_sigterm_while_compiling_then_resume_equals_uninterrupted(short_cfg, short_reference,
+                                                                  tmp_path):
+    run_dir = tmp_path / "early"
+    err_path = tmp_path / "stderr.txt"
+    with err_path.open("w") as err:
+        proc = subprocess.Popen(train_cmd("--config", str(short_cfg), "--run-dir", str(run_dir)),
+                                cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err, text=True)
+        deadline = time.time() + 120
+        while "compiling" not in err_path.read_text():
+            assert proc.poll() is None and time.time() < deadline, err_path.read_text()
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=120)
+    assert proc.returncode == 130
+    assert err_path.read_text().splitlines()[-1] == (
+        "stopped (SIGTERM) while compiling; the run continues from the start (no chunk was "
+        f"saved). Resume with: python train.py --resume {run_dir}")
+    assert not any((run_dir / "checkpoints").iterdir())
+    out = run("--resume", str(run_dir))
+    assert out.returncode == 0, out.stderr
+    assert_same_policy(run_dir, short_reference)
+    assert metrics(run_dir) == metrics(short_reference)
+
+
+def test_resume_with_more_episodes_continues_exactly(short_reference, reference, tmp_path):
+    run_dir = tmp_path / "longer"
+    shutil.copytree(short_reference, run_dir)
+    out = run("--resume", str(run_dir), "--episodes", "12")
+    assert out.returncode == 0 and "continuing after chunk 8" in out.stderr, out.stderr
+    # Nothing depends on the horizon: 8 episodes continued to 12 are the 40-episode run's first 12.
+    assert metrics(run_dir) == metrics(reference)[:12]
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert (summary["iterations"], summary["sessions"]) == (12 * 100 // 4, 2)
+    assert yaml.safe_load((run_dir / "config.yaml").read_text())["train"]["episodes"] == 12
+    out = run("--resume", str(run_dir), "--episodes", "10")
+    assert out.returncode == 2
+    assert out.stderr == (f"error: resume {run_dir}: train.episodes 10 is shorter than the saved "
+                          "run's 12\n")
+
+
+def test_corrupt_checkpoint_is_one_line_and_deleting_it_falls_back(short_reference, tmp_path):
+    run_dir = tmp_path / "corrupt-cli"
+    shutil.copytree(short_reference, run_dir)
+    (run_dir / "summary.json").unlink()  # as if stopped after the last checkpoint
+    data = sorted((run_dir / "checkpoints" / "8" / "state").rglob("d/*"),
+                  key=lambda p: p.stat().st_size)[-1]
+    data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
+    out = run("--resume", str(run_dir))
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    last = out.stderr.splitlines()[-1]
+    assert last.startswith(f"error: checkpoint 8 in {run_dir}/checkpoints is incomplete or corrupt (")
+    assert last.endswith("); delete that step's folder to fall back to an earlier one")
+    assert out.stderr.count("\n") == 2  # the run's one start-up line, then the error
+    shutil.rmtree(run_dir / "checkpoints" / "8")
+    out = run("--resume", str(run_dir))
+    assert out.returncode == 0 and "continuing after chunk 7" in out.stderr, out.stderr
+    assert_same_policy(run_dir, short_reference)
+
+
+def test_a_failed_checkpoint_write_is_a_clear_error(tiny_cfg, tiny_trainer, tmp_path, monkeypatch):
+    from kamma_jax import checkpointing
+    from kamma_jax.trainer import AgentSpec, stack_specs
+
+    state = tiny_trainer.init(stack_specs([AgentSpec.from_config(tiny_cfg, 0)]))
+    mngr = checkpointing.manager(tmp_path / "checkpoints", 2)
+
+    def disk_full(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(mngr, "save", disk_full)
+    with pytest.raises(checkpointing.CheckpointError) as err:
+        checkpointing.save(mngr, 3, state, {}, with_replay=True)
+    assert str(err.value) == (f"writing checkpoint 3 to {tmp_path / 'checkpoints'} failed "
+                              "(OSError: [Errno 28] No space left on device)")

@@ -1,0 +1,118 @@
+"""The policy loader, the rollout command and re-running a grid, on the tiny grid's run."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from envs import torques_to_action
+from kamma_jax import grid, policy, rollout
+from kamma_jax.errors import UserError, run_command
+from kamma_jax.evaluate import episode_metrics, ramp_commands
+
+
+@pytest.fixture(scope="module")
+def run_dir(tiny_grid) -> Path:
+    return next((tiny_grid / "runs").iterdir())
+
+
+@pytest.fixture(scope="module")
+def policies(run_dir) -> dict[str, policy.Policy]:
+    labels = json.loads((run_dir / "eval.json").read_text())["labels"]
+    return {label: policy.load(run_dir, agent=label) for label in labels}
+
+
+def test_policy_torques_drive_the_evaluations_episodes(run_dir, policies):
+    """The loaded policy's episode from rest reproduces, per agent and command, the tracking
+    error and smoothness (a function of the applied torques) in eval.json."""
+    ev = json.loads((run_dir / "eval.json").read_text())
+    cmds = ramp_commands()
+    for i, (label, pi) in enumerate(policies.items()):
+        for k in (0, 49):
+            ep = rollout.episodes(pi, float(cmds[k]))["agent"]
+            m = episode_metrics(ep["speed"][None], ep["torques"][None], cmds[k:k + 1], pi.env.dt)
+            np.testing.assert_allclose(m["tracking_error"], [ev["tracking_error"][i][k]],
+                                       rtol=1e-5, err_msg=label)
+            # Smoothness sums squared torque changes of ~1e-5 N m: float32 rounding of the
+            # vmapped evaluation shows at 1e-4 relative.
+            np.testing.assert_allclose(m["smoothness"], [ev["smoothness"][i][k]], rtol=1e-3,
+                                       err_msg=label)
+
+
+def test_act_gives_the_torques_the_env_applies(policies, env, env_reset_to, env_step):
+    import jax
+
+    pi = next(iter(policies.values()))
+    states = [env_reset_to(jax.random.PRNGKey(s), np.array([v, 0.0], np.float32))
+              for s, v in enumerate((1.0, 1.5, 2.0))]
+    obs = np.stack([np.asarray(s.obs) for s in states])
+    obs[:, 2] -= np.array([0.3, -0.2, 0.1])  # not at rest: some speed error
+    torques = pi.act(obs)
+    assert torques.shape == (3, 4)
+    robot = pi.cfg.robot
+    assert np.all((torques >= robot.torque_min) & (torques <= robot.torque_max))
+    for s, o, t in zip(states, obs, torques, strict=True):
+        np.testing.assert_allclose(pi.act(o), t, rtol=1e-6)  # one observation = its batch row
+        applied = env_step(s.replace(obs=o), np.asarray(torques_to_action(t, robot, 4)))
+        np.testing.assert_allclose(np.asarray(applied.info["torques"]), t, atol=1e-5)
+
+
+def test_policy_load_errors_name_the_agent_and_the_fix(run_dir, tmp_path):
+    with pytest.raises(UserError, match=r"agent 'nope' is not in this run; its agents are "
+                                        r"kamma/seed20, kamma-il/seed20"):
+        policy.load(run_dir, agent="nope")
+    unfinished = tmp_path / "unfinished"
+    shutil.copytree(run_dir, unfinished, ignore=shutil.ignore_patterns("policy"))
+    with pytest.raises(UserError, match=rf"{unfinished} has no saved policy yet"):
+        policy.load(unfinished)
+
+
+def test_rollout_command_writes_the_figure_and_the_video(run_dir, tmp_path, capsys):
+    png, mp4 = tmp_path / "episode.png", tmp_path / "episode.mp4"
+    code = run_command(lambda: rollout.main([str(run_dir), "--v-cmd", "1.5", "--agent",
+                                             "kamma-il/seed20", "--out", str(png),
+                                             "--video", str(mp4)]))
+    assert code == 0, capsys.readouterr().err
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    import imageio.v3 as iio
+
+    frames = iio.imread(mp4)
+    assert frames.shape == (10 * rollout.VIDEO_FPS + 1, *rollout.VIDEO_SIZE, 3)
+    assert frames.std() > 10  # a lit scene, not a blank frame
+
+
+def test_rollout_video_without_offscreen_gl_says_so(run_dir, tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("MUJOCO_GL", "nogl")
+    png = tmp_path / "episode.png"
+    code = run_command(lambda: rollout.main([str(run_dir), "--out", str(png), "--video",
+                                             str(tmp_path / "e.mp4")]))
+    err = capsys.readouterr().err.splitlines()[-1]
+    assert code == 2 and png.is_file()
+    assert err.startswith("error: --video needs an offscreen OpenGL and none could be opened "
+                          "(nogl: ModuleNotFoundError: No module named 'mujoco.nogl'); install EGL")
+    assert err.endswith("or set MUJOCO_GL; the figure was written")
+
+
+def test_grid_rerun_reuses_finished_runs_and_finishes_an_interrupted_one(tiny_grid, tmp_path,
+                                                                          capsys):
+    out = tmp_path / "grid"
+    shutil.copytree(tiny_grid, out)
+    run = next((out / "runs").iterdir())
+    before = (run / "eval.json").read_bytes()
+    finished = {p: p.stat().st_mtime_ns for p in run.rglob("*") if p.is_file()}
+    assert grid.main(["tiny", "--out", str(out), "--no-progress"]) == 0
+    assert {p: p.stat().st_mtime_ns for p in run.rglob("*") if p.is_file()} == finished
+    # As if stopped while evaluating: the final checkpoint is there, eval and summary are not.
+    (run / "eval.json").unlink()
+    (run / "summary.json").unlink()
+    assert grid.main(["tiny", "--out", str(out), "--no-progress"]) == 0
+    assert (run / "eval.json").read_bytes() == before and (run / "summary.json").is_file()
+    assert "compiling the training program" not in capsys.readouterr().err
+    code = run_command(lambda: grid.main(["tiny", "--out", str(out), "--episodes", "4"]))
+    assert code == 2
+    assert capsys.readouterr().err == (f"error: resume {run}: train.episodes 4 is shorter than "
+                                       "the saved run's 8\n")
