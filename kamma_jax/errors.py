@@ -21,10 +21,12 @@ class UserError(Exception):
     """A problem the user can fix; the message names the bad value and what to do."""
 
 
-def one_line(err: BaseException) -> str:
-    """The first line of an exception's message (library errors often span many lines)."""
+def one_line(err: BaseException, limit: int = 160) -> str:
+    """The first line of an exception's message, at most `limit` characters (library errors
+    often span many lines)."""
     text = str(err).strip()
-    return text.splitlines()[0] if text else type(err).__name__
+    line = text.splitlines()[0] if text else type(err).__name__
+    return line if len(line) <= limit else line[:limit - 1] + "…"
 
 
 class ArgumentParser(argparse.ArgumentParser):

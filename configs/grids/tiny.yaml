@@ -1,4 +1,5 @@
-# A two-variant grid small enough for CPU tests and notebooks (seconds of training, not learning).
+# A two-variant grid small enough for CPU tests and notebooks (about 3 minutes on a 2-core CPU,
+# mostly compilation; it trains too little to learn).
 name: tiny
 seeds: 1
 seed: 20
