@@ -19,6 +19,7 @@ import yaml
 
 from kamma_jax import config as C
 from kamma_jax.evaluate import GRADE_ORDER, METRICS, STABILITY_RULE, _jsonable
+from kamma_jax.run_logging import history
 
 CONTROLLER = "controller"
 
@@ -56,9 +57,6 @@ def load_grid(name_or_path: str, seeds: int | None = None, episodes: int | None 
     if n_seeds <= 0:
         raise ValueError(f"--seeds must be positive, got {n_seeds}")
     first = int(raw.get("seed", 20))
-    overrides = list(raw.get("set", [])) + (sets or [])
-    if episodes is not None:
-        overrides.append(f"train.episodes={episodes}")
     names = list(raw["variants"])
     if only:
         missing = sorted(set(only) - set(names))
@@ -67,9 +65,18 @@ def load_grid(name_or_path: str, seeds: int | None = None, episodes: int | None 
         names = [n for n in names if n in only]
     variants = {}
     for n in names:
-        cfg_path = Path(raw["variants"][n])
+        entry = raw["variants"][n]
+        if isinstance(entry, str):
+            entry = {"config": entry}
+        if not isinstance(entry, dict) or set(entry) - {"config", "set"} or "config" not in entry:
+            raise ValueError(f"grid {path}: variant {n!r} must be a config path or a mapping with "
+                             f"'config' and optional 'set', got {entry!r}")
+        cfg_path = Path(entry["config"])
         cfg_path = cfg_path if cfg_path.is_absolute() else root / cfg_path
-        variants[n] = C.override(C.load(cfg_path), overrides + [f"name={n}"])
+        own = list(entry.get("set", []))
+        variants[n] = C.override(C.load(cfg_path), list(raw.get("set", [])) + own + (sets or [])
+                                 + ([f"train.episodes={episodes}"] if episodes is not None else [])
+                                 + [f"name={n}"])
     tables = {t: [v for v in vs if v in variants or v == CONTROLLER]
               for t, vs in raw.get("tables", {"all": names}).items()}
     tables = {t: vs for t, vs in tables.items() if any(v != CONTROLLER for v in vs)}
@@ -111,13 +118,17 @@ def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bo
         results["commands"] = ev["commands"]
         results["full_torque_bound"] = ev["full_torque_bound"]
         results["controller"] = {k: v[0] for k, v in ev["controller"].items()}
+        hist = history(run_dir / "metrics.csv", len(ev["labels"]))
         for n in names:
             idx = [j for j, lab in enumerate(ev["labels"]) if lab.split("/")[0] == n]
+            q = [hist[j]["q_mean"][np.isfinite(hist[j]["q_mean"])] for j in idx]
             grades = [ev["stability"]["per_seed"][j] for j in idx]
             results["variants"][n] = {
                 "config": C.to_dict(grid.variants[n]), "run_dir": str(run_dir.relative_to(out)),
                 "agents": idx, **{k: [ev[k][j] for j in idx] for k in METRICS},
                 "convergence_episode": [ev["convergence_episode"][j] for j in idx],
+                "q_mean_range": [[float(x.min()), float(x.max())] if x.size else None for x in q],
+                "q_mean_final": [float(x[-1]) if x.size else None for x in q],
                 "stability": {"per_seed": grades,
                               "grade": max(grades, key=GRADE_ORDER.index)}}
     results["wall_s"] = time.perf_counter() - t0
