@@ -1,0 +1,182 @@
+"""The robust core's ingredients, each against a value derived by hand or a property it must have."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from kamma_jax import normalization, replay
+from kamma_jax.config import AgentConfig
+from kamma_jax.ddpg import DDPG, CoreParams
+from kamma_jax.networks import MLP
+from kamma_jax.trainer import AgentSpec, stack_specs
+
+BONUS = 0.2
+
+
+def _agent(**kw):
+    cfg = AgentConfig(hidden=(16, 16), batch_size=32, replay_capacity=64, learning_starts=32,
+                      **kw)
+    ddpg = DDPG(cfg, 6, 4)
+    return cfg, ddpg, ddpg.init(jax.random.PRNGKey(3))
+
+
+def _batch(reward=None, terminal=None, n=32):
+    k = jax.random.split(jax.random.PRNGKey(4), 4)
+    r = jax.random.normal(k[2], (n,)) if reward is None else jnp.full((n,), reward)
+    d = jnp.zeros(n) if terminal is None else terminal
+    return replay.Transition(jax.random.normal(k[0], (n, 6)), jax.random.uniform(k[1], (n, 4)), r,
+                             jax.random.normal(k[3], (n, 6)), d, jnp.zeros(n))
+
+
+def test_running_norm_equals_the_statistics_of_all_batches():
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(2.0, 3.0, (50, 6)), rng.normal(-1.0, 0.5, (30, 6))
+    norm = normalization.update(normalization.update(normalization.init(6), jnp.asarray(a)),
+                                jnp.asarray(b))
+    both = np.concatenate([a, b])
+    np.testing.assert_allclose(norm.mean, both.mean(0), rtol=1e-5)
+    np.testing.assert_allclose(norm.var, both.var(0), rtol=1e-4)
+    # A constant column is not blown up: its std is floored.
+    const = normalization.update(normalization.init(1), jnp.full((10, 1), 0.0))
+    assert float(normalization.apply(const, jnp.array([1e-4]))[0]) == pytest.approx(0.1)
+
+
+def test_td3_target_takes_the_smaller_target_critic():
+    cfg, ddpg, agent = _agent(core="td3", gamma=0.9, target_noise=0.0)
+    hp = CoreParams.from_config(cfg, jnp.ones(4), BONUS)
+    batch = _batch(terminal=jnp.arange(32) % 2)
+    y = ddpg._target(agent, batch, batch.next_obs, jax.random.PRNGKey(0), hp)
+    a_next = jax.nn.sigmoid(ddpg.actor.apply(agent.target_actor, batch.next_obs))
+    q = np.asarray(ddpg.critic.apply(agent.target_critic, batch.next_obs, a_next))
+    assert q.shape == (32, 2) and not np.allclose(q[:, 0], q[:, 1])
+    expect = np.asarray(batch.reward) + 0.9 * (1 - np.arange(32) % 2) * q.min(-1)
+    np.testing.assert_allclose(y, expect, rtol=1e-5, atol=1e-6)
+    ddpg_hp = hp.replace(td3=jnp.float32(0))
+    y0 = ddpg._target(agent, batch, batch.next_obs, jax.random.PRNGKey(0), ddpg_hp)
+    np.testing.assert_allclose(y0, np.asarray(batch.reward) + 0.9 * (1 - np.arange(32) % 2) *
+                               q[:, 0], rtol=1e-5, atol=1e-6)
+
+
+def test_target_smoothing_noise_is_clipped():
+    cfg, ddpg, agent = _agent(core="td3", target_noise=10.0, target_noise_clip=0.05)
+    hp = CoreParams.from_config(cfg, jnp.ones(4), BONUS)
+    batch = _batch()
+    calls = []
+    real = ddpg.critic.apply
+
+    def spy(params, obs, action, ln=False):
+        calls.append(action)
+        return real(params, obs, action, ln)
+
+    ddpg.critic.apply = spy  # record the target action the target critic sees
+    try:
+        ddpg._target(agent, batch, batch.next_obs, jax.random.PRNGKey(1), hp)
+    finally:
+        del ddpg.critic.apply
+    clean = jax.nn.sigmoid(ddpg.actor.apply(agent.target_actor, batch.next_obs))
+    shift = np.abs(np.asarray(calls[0]) - np.clip(np.asarray(clean), 0, 1))
+    assert shift.max() <= 0.05 + 1e-6 and shift.max() > 0.04
+
+
+def test_bounded_target_and_reward_scale():
+    # Largest return: scale x bonus / (1 - gamma) = 0.1 x 0.2 / 0.01 = 2.0.
+    cfg, ddpg, agent = _agent(gamma=0.99, reward_scale=0.1, q_bound=True)
+    hp = CoreParams.from_config(cfg, jnp.ones(4), BONUS)
+    assert float(hp.q_max) == pytest.approx(2.0)
+    y = ddpg._target(agent, _batch(reward=1e4), _batch().next_obs, jax.random.PRNGKey(0), hp)
+    np.testing.assert_allclose(y, 2.0, rtol=1e-6)
+    # A negative reward is only scaled: y = 0.1 r + 0.99 Q' (below the bound).
+    free = hp.replace(q_max=jnp.float32(jnp.inf))
+    b = _batch(reward=-50.0, terminal=jnp.ones(32))
+    np.testing.assert_allclose(ddpg._target(agent, b, b.next_obs, jax.random.PRNGKey(0), free),
+                               -5.0, rtol=1e-6)
+    # Logged Q is in reward units: the critic's raw output divided by the scale.
+    _, m = ddpg.update(agent, b, jax.random.PRNGKey(0), hp)
+    q_raw = ddpg.critic.apply(agent.critic, b.obs, b.action)[..., 0].mean()
+    assert float(m["q_mean"]) == pytest.approx(float(q_raw) / 0.1, rel=1e-5)
+
+
+def test_policy_delay_updates_actor_and_targets_every_second_step():
+    cfg, ddpg, agent = _agent(core="td3", policy_delay=2)
+    hp = CoreParams.from_config(cfg, jnp.ones(4), BONUS)
+    leaf = lambda t: np.asarray(jax.tree.leaves(t)[0])  # noqa: E731
+    b = _batch()
+    one, _ = ddpg.update(agent, b, jax.random.PRNGKey(0), hp)
+    two, _ = ddpg.update(one, b, jax.random.PRNGKey(1), hp)
+    assert not np.allclose(leaf(one.actor), leaf(agent.actor))
+    np.testing.assert_array_equal(leaf(two.actor), leaf(one.actor))
+    np.testing.assert_array_equal(leaf(two.target_critic), leaf(one.target_critic))
+    assert not np.allclose(leaf(two.critic), leaf(one.critic))  # the critic learns every step
+
+
+def test_preactivation_penalty_adds_its_weight_times_mean_squared_preactivation():
+    cfg, ddpg, agent = _agent(actor_preact_penalty=0.5)
+    mask = jnp.array([1.0, 1.0, 0.0, 0.0])  # a 2D learner: only two slots count
+    hp = CoreParams.from_config(cfg, mask, BONUS)
+    obs = _batch().obs
+    z = np.asarray(ddpg.actor.apply(agent.actor, obs))
+    with_p = ddpg.actor_loss(agent.actor, agent.critic, obs, hp)
+    without = ddpg.actor_loss(agent.actor, agent.critic, obs, hp.replace(
+        preact_penalty=jnp.float32(0)))
+    assert float(with_p - without) == pytest.approx(0.5 * np.mean(z[:, :2] ** 2), rel=1e-4)
+
+
+def test_layernorm_makes_the_critic_blind_to_the_scale_of_a_layer():
+    mlp = MLP((8, 8), 1)
+    x = jax.random.normal(jax.random.PRNGKey(0), (5, 3))
+    params = mlp.init(jax.random.PRNGKey(1), x, True)
+    scaled = jax.tree_util.tree_map_with_path(
+        lambda p, v: v * 10 if "Dense_0" in jax.tree_util.keystr(p) else v, params)
+    np.testing.assert_allclose(mlp.apply(scaled, x, True), mlp.apply(params, x, True), rtol=2e-4,
+                               atol=1e-5)
+    assert not np.allclose(mlp.apply(scaled, x, False), mlp.apply(params, x, False), atol=1e-3)
+
+
+@pytest.fixture(scope="module")
+def robust_pack(tiny_trainer, tiny_cfg):
+    """Three agents in the tiny trainer's compiled program: truncation as terminal, per-env
+    noise, observation normalisation (four chunks = 100 iterations = one episode per env)."""
+    def spec(**agent):
+        cfg = dataclasses.replace(tiny_cfg, agent=dataclasses.replace(tiny_cfg.agent, **agent))
+        return AgentSpec.from_config(cfg, 7)
+
+    specs = stack_specs([spec(bootstrap_truncation=False),
+                         spec(noise_std=0.05, noise_std_max=0.4), spec(obs_norm=True)])
+    state = tiny_trainer.init(specs)
+    first_noise = np.asarray(state.env_noise)
+    for _ in range(4):
+        state, _ = tiny_trainer.run_chunk(state, specs, 25)
+    return state, first_noise
+
+
+def test_truncation_is_terminal_only_when_asked(robust_pack, tiny_trainer):
+    state, _ = robust_pack
+    data = jax.tree.map(np.asarray, state.replay.data)
+    last = slice(396, 400)  # iteration 100: every env hits the time limit
+    np.testing.assert_array_equal(data.truncated[0, last], 1.0)
+    np.testing.assert_array_equal(data.terminal[0, last], 1.0)   # bootstrap_truncation=false
+    np.testing.assert_array_equal(data.terminal[1, last], 0.0)   # default: bootstrap through
+    assert data.terminal[0, :396].max() == 0.0
+
+
+def test_per_env_noise_levels_are_drawn_in_range_and_redrawn_at_reset(robust_pack):
+    state, first = robust_pack
+    assert np.all(first[1] >= 0.05) and np.all(first[1] <= 0.4) and np.ptp(first[1]) > 0.01
+    np.testing.assert_allclose(first[0], 0.1)  # noise_std_max below noise_std: fixed level
+    now = np.asarray(state.env_noise)
+    assert not np.allclose(now[1], first[1])  # every env was reset once
+
+
+def test_observation_normaliser_tracks_every_observation_acted_on(robust_pack):
+    state, _ = robust_pack
+    obs = np.asarray(state.replay.data.obs[2, :400])
+    np.testing.assert_allclose(state.agent.obs_norm.mean[2], obs.mean(0), rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(state.agent.obs_norm.var[2], obs.var(0), rtol=1e-3, atol=1e-8)
+    # Agents without normalisation keep identity statistics.
+    np.testing.assert_array_equal(state.agent.obs_norm.mean[0], 0.0)
+    np.testing.assert_array_equal(state.agent.obs_norm.var[0], 1.0)
