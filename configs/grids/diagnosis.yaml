@@ -9,24 +9,24 @@ set:
   - train.checkpoint_every=1000000
   - train.checkpoint_replay=false
 variants:
-  thesis: configs/kamma.yaml
-  gamma-0.99: {config: configs/kamma.yaml, set: [agent.gamma=0.99]}
-  gamma-0.97: {config: configs/kamma.yaml, set: [agent.gamma=0.97]}
-  reward-x0.1: {config: configs/kamma.yaml, set: [agent.reward_scale=0.1]}
-  obs-norm: {config: configs/kamma.yaml, set: [agent.obs_norm=true]}
-  q-bound: {config: configs/kamma.yaml, set: [agent.q_bound=true]}
-  preact-0.01: {config: configs/kamma.yaml, set: [agent.actor_preact_penalty=0.01]}
-  trunc-terminal: {config: configs/kamma.yaml, set: [agent.bootstrap_truncation=false]}
-  noise-per-env: {config: configs/kamma.yaml, set: [agent.noise_std=0.05, agent.noise_std_max=0.4]}
-  handover-150k: {config: configs/kamma.yaml, set: [schedule.decay_steps=150000]}
-  td3: {config: configs/kamma.yaml, set: [agent.core=td3]}
-  layernorm: {config: configs/kamma.yaml, set: [agent.critic_layernorm=true]}
+  thesis: configs/thesis/kamma.yaml
+  gamma-0.99: {config: configs/thesis/kamma.yaml, set: [agent.gamma=0.99]}
+  gamma-0.97: {config: configs/thesis/kamma.yaml, set: [agent.gamma=0.97]}
+  reward-x0.1: {config: configs/thesis/kamma.yaml, set: [agent.reward_scale=0.1]}
+  obs-norm: {config: configs/thesis/kamma.yaml, set: [agent.obs_norm=true]}
+  q-bound: {config: configs/thesis/kamma.yaml, set: [agent.q_bound=true]}
+  preact-0.01: {config: configs/thesis/kamma.yaml, set: [agent.actor_preact_penalty=0.01]}
+  trunc-terminal: {config: configs/thesis/kamma.yaml, set: [agent.bootstrap_truncation=false]}
+  noise-per-env: {config: configs/thesis/kamma.yaml, set: [agent.noise_std=0.05, agent.noise_std_max=0.4]}
+  handover-150k: {config: configs/thesis/kamma.yaml, set: [schedule.decay_steps=150000]}
+  td3: {config: configs/thesis/kamma.yaml, set: [agent.core=td3]}
+  layernorm: {config: configs/thesis/kamma.yaml, set: [agent.critic_layernorm=true]}
   robust:
-    config: configs/kamma.yaml
+    config: configs/thesis/kamma.yaml
     set: [agent.core=td3, agent.critic_layernorm=true, agent.obs_norm=true, agent.gamma=0.99,
           agent.reward_scale=0.1, agent.q_bound=true, agent.actor_preact_penalty=0.01]
   robust-noise:
-    config: configs/kamma.yaml
+    config: configs/thesis/kamma.yaml
     set: [agent.core=td3, agent.critic_layernorm=true, agent.obs_norm=true, agent.gamma=0.99,
           agent.reward_scale=0.1, agent.q_bound=true, agent.actor_preact_penalty=0.01,
           agent.noise_std=0.05, agent.noise_std_max=0.4]

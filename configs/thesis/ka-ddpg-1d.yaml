@@ -1,0 +1,24 @@
+# Thesis preset (SPEC §5 hyperparameters exactly): KA-DDPG, 1D action (one torque for all wheels), no curriculum, 1M replay (thesis Table 5.1).
+
+name: ka-ddpg-1d
+description: KA-DDPG 1D, no curriculum, 1M replay (thesis hyperparameters)
+task: {action_dim: 1}
+curriculum: {kind: none}
+agent:
+  algo: ka-ddpg
+  replay_capacity: 1000000
+  core: ddpg
+  hidden: [512, 512, 128]
+  actor_lr: 0.0003
+  critic_lr: 0.001
+  batch_size: 512
+  noise_std: 0.1
+  noise_std_max: 0.0
+  tau: 0.01
+  gamma: 0.999
+  updates_per_step: 16
+  critic_layernorm: false
+  obs_norm: false
+  reward_scale: 1.0
+  q_bound: false
+  actor_preact_penalty: 0.0

@@ -1,0 +1,24 @@
+# Thesis preset (SPEC §5 hyperparameters exactly): KAMMA, 4D action space, no curriculum, 1M replay (thesis Table 5.2).
+
+name: kamma
+description: KAMMA 4D, no curriculum, 1M replay (thesis hyperparameters)
+task: {action_dim: 4}
+curriculum: {kind: none}
+agent:
+  algo: kamma
+  replay_capacity: 1000000
+  core: ddpg
+  hidden: [512, 512, 128]
+  actor_lr: 0.0003
+  critic_lr: 0.001
+  batch_size: 512
+  noise_std: 0.1
+  noise_std_max: 0.0
+  tau: 0.01
+  gamma: 0.999
+  updates_per_step: 16
+  critic_layernorm: false
+  obs_norm: false
+  reward_scale: 1.0
+  q_bound: false
+  actor_preact_penalty: 0.0
