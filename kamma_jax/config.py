@@ -36,7 +36,8 @@ def _choice(section: str, name: str, value: str, allowed: tuple[str, ...]) -> No
 
 @dataclass(frozen=True)
 class AgentConfig:
-    """The learner and its DDPG core (SPEC §5, thesis Table 4.2)."""
+    """The learner and its off-policy core. Defaults are the project's robust core
+    (docs/learning.md); configs/thesis/ holds SPEC §5 / thesis Table 4.2 exactly."""
 
     algo: str = _doc("learner: ddpg, ka-ddpg, kamma or kamma-il", default="kamma")
     hidden: tuple[int, ...] = _doc("hidden layer widths of actor and critic MLPs (ELU)",
@@ -49,7 +50,7 @@ class AgentConfig:
     noise_std: float = _doc("Gaussian exploration noise std in actor-output units [0, 1]",
                             default=0.1)
     tau: float = _doc("soft target update rate", default=0.01)
-    gamma: float = _doc("discount factor", default=0.999)
+    gamma: float = _doc("discount factor (thesis 0.999; see docs/learning.md)", default=0.99)
     updates_per_step: int = _doc(
         "gradient updates per vectorised env step (all envs stepped once); see docs/training.md",
         default=16)
@@ -58,21 +59,21 @@ class AgentConfig:
     guide_norm: str = _doc("guiding reward distance: 'norm' (Euclidean) or 'squared' (Alg. 1)",
                            default="norm")
     core: str = _doc("off-policy core: 'ddpg' (SPEC §5) or 'td3' (clipped double Q, target "
-                     "smoothing, delayed actor; see kamma_jax/ddpg.py)", default="ddpg")
+                     "smoothing, delayed actor; see kamma_jax/ddpg.py)", default="td3")
     critics: int = _doc("critic heads; 0 = what the core needs (ddpg 1, td3 2). Set 2 on ddpg "
                         "variants to pack them with td3 ones (the second head is then unused)",
                         default=0)
     critic_layernorm: bool = _doc("LayerNorm before every hidden activation of the critic",
-                                  default=False)
+                                  default=True)
     obs_norm: bool = _doc("normalise observations by running mean and std (kept in checkpoints "
-                          "and in the saved policy)", default=False)
+                          "and in the saved policy)", default=True)
     reward_scale: float = _doc("the critic learns the return of reward_scale x stored reward",
-                               default=1.0)
+                               default=0.1)
     q_bound: bool = _doc("clip the Bellman target at reward_scale x task.bonus / (1 - gamma), "
-                         "the largest possible return", default=False)
+                         "the largest possible return", default=True)
     actor_preact_penalty: float = _doc(
         "weight of the mean squared pre-sigmoid actor output in the actor loss (keeps the "
-        "sigmoid off its flat ends)", default=0.0)
+        "sigmoid off its flat ends)", default=0.01)
     noise_std_max: float = _doc(
         "if above noise_std, each env draws its noise std from U[noise_std, noise_std_max] at "
         "every episode start (per-env exploration levels); else every env uses noise_std",

@@ -19,6 +19,10 @@ BONUS = 0.2
 
 
 def _agent(**kw):
+    """A small agent; every option a test does not set is off (scale 1, no bound, no penalty,
+    no LayerNorm)."""
+    kw = {"reward_scale": 1.0, "q_bound": False, "actor_preact_penalty": 0.0,
+          "critic_layernorm": False, **kw}
     cfg = AgentConfig(hidden=(16, 16), batch_size=32, replay_capacity=64, learning_starts=32,
                       **kw)
     ddpg = DDPG(cfg, 6, 4)
@@ -145,7 +149,7 @@ def robust_pack(tiny_trainer, tiny_cfg):
         cfg = dataclasses.replace(tiny_cfg, agent=dataclasses.replace(tiny_cfg.agent, **agent))
         return AgentSpec.from_config(cfg, 7)
 
-    specs = stack_specs([spec(bootstrap_truncation=False),
+    specs = stack_specs([spec(bootstrap_truncation=False, obs_norm=False),
                          spec(noise_std=0.05, noise_std_max=0.4), spec(obs_norm=True)])
     state = tiny_trainer.init(specs)
     first_noise = np.asarray(state.env_noise)
