@@ -32,6 +32,11 @@ class Grid:
     variants: dict[str, C.ExperimentConfig]
     seeds: tuple[int, ...]
     tables: dict[str, list[str]]
+    variant_seeds: dict[str, tuple[int, ...]]
+
+    def seeds_of(self, name: str) -> tuple[int, ...]:
+        """A variant's own seeds (a grid entry's `seeds: N`), else the grid's."""
+        return self.variant_seeds.get(name, self.seeds)
 
 
 def grid_path(name_or_path: str) -> Path:
@@ -63,14 +68,21 @@ def load_grid(name_or_path: str, seeds: int | None = None, episodes: int | None 
         if missing:
             raise ValueError(f"--variants: unknown {missing}; the grid has {', '.join(names)}")
         names = [n for n in names if n in only]
-    variants = {}
+    variants, variant_seeds = {}, {}
     for n in names:
         entry = raw["variants"][n]
         if isinstance(entry, str):
             entry = {"config": entry}
-        if not isinstance(entry, dict) or set(entry) - {"config", "set"} or "config" not in entry:
+        if not isinstance(entry, dict) or set(entry) - {"config", "set", "seeds"} or (
+                "config" not in entry):
             raise ValueError(f"grid {path}: variant {n!r} must be a config path or a mapping with "
-                             f"'config' and optional 'set', got {entry!r}")
+                             f"'config' and optional 'set' and 'seeds', got {entry!r}")
+        if "seeds" in entry and seeds is None:
+            own_n = entry["seeds"]
+            if not isinstance(own_n, int) or isinstance(own_n, bool) or own_n <= 0:
+                raise ValueError(f"grid {path}: variant {n!r} seeds must be a positive integer, "
+                                 f"got {own_n!r}")
+            variant_seeds[n] = tuple(range(first, first + own_n))
         cfg_path = Path(entry["config"])
         cfg_path = cfg_path if cfg_path.is_absolute() else root / cfg_path
         own = list(entry.get("set", []))
@@ -80,7 +92,8 @@ def load_grid(name_or_path: str, seeds: int | None = None, episodes: int | None 
     tables = {t: [v for v in vs if v in variants or v == CONTROLLER]
               for t, vs in raw.get("tables", {"all": names}).items()}
     tables = {t: vs for t, vs in tables.items() if any(v != CONTROLLER for v in vs)}
-    return Grid(raw.get("name", path.stem), variants, tuple(range(first, first + n_seeds)), tables)
+    return Grid(raw.get("name", path.stem), variants, tuple(range(first, first + n_seeds)), tables,
+                variant_seeds)
 
 
 def packs(grid: Grid, max_agents: int | None) -> list[list[str]]:
@@ -90,8 +103,18 @@ def packs(grid: Grid, max_agents: int | None) -> list[list[str]]:
     groups: dict[Any, list[str]] = {}
     for name, cfg in grid.variants.items():
         groups.setdefault(shape_key(cfg), []).append(name)
-    per = max(1, (max_agents or 10**9) // len(grid.seeds))
-    return [g[i:i + per] for g in groups.values() for i in range(0, len(g), per)]
+    out = []
+    for group in groups.values():
+        current, agents = [], 0
+        for name in group:
+            n = len(grid.seeds_of(name))
+            if current and max_agents and agents + n > max_agents:
+                out.append(current)
+                current, agents = [], 0
+            current.append(name)
+            agents += n
+        out.append(current)
+    return out
 
 
 def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bool = False,
@@ -105,7 +128,7 @@ def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bo
                                "packs": [], "stability_rule": STABILITY_RULE}
     for i, names in enumerate(packs(grid, max_agents)):
         run_dir = out / "runs" / f"pack{i}-{'+'.join(names)}"
-        variants = [runner.Variant(n, grid.variants[n], grid.seeds) for n in names]
+        variants = [runner.Variant(n, grid.variants[n], grid.seeds_of(n)) for n in names]
         t_pack = time.perf_counter()
         summary = runner.train(variants, run_dir, overwrite=overwrite, progress=progress)
         ev = json.loads((run_dir / "eval.json").read_text())
@@ -125,6 +148,7 @@ def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bo
             grades = [ev["stability"]["per_seed"][j] for j in idx]
             results["variants"][n] = {
                 "config": C.to_dict(grid.variants[n]), "run_dir": str(run_dir.relative_to(out)),
+                "seeds": list(grid.seeds_of(n)),
                 "agents": idx, **{k: [ev[k][j] for j in idx] for k in METRICS},
                 "convergence_episode": [ev["convergence_episode"][j] for j in idx],
                 "q_mean_range": [[float(x.min()), float(x.max())] if x.size else None for x in q],

@@ -1,6 +1,8 @@
 # Issue 10's diagnosis: KAMMA 4D (no curriculum, 1M replay, SPEC §5 hyperparameters) with one
 # mechanism changed per row, then the robust combination. All rows share one compiled program
-# (agent.critics=2 everywhere: the ddpg rows train a second, unused critic head).
+# (agent.critics=2 everywhere: the ddpg rows train a second, unused critic head). `robust` is
+# the default core on the thesis file; `default` and `default-gv` are configs/kamma.yaml and
+# configs/kamma-gv.yaml as they stand (AgentConfig defaults).
 name: diagnosis
 seeds: 5
 seed: 20
@@ -30,7 +32,10 @@ variants:
     set: [agent.core=td3, agent.critic_layernorm=true, agent.obs_norm=true, agent.gamma=0.99,
           agent.reward_scale=0.1, agent.q_bound=true, agent.actor_preact_penalty=0.01,
           agent.noise_std=0.05, agent.noise_std_max=0.4]
+  # The project default (AgentConfig defaults = robust) at 10 seeds, KAMMA 4D and KAMMA-GV.
+  default: {config: configs/kamma.yaml, seeds: 10}
+  default-gv: {config: configs/kamma-gv.yaml, seeds: 10}
 tables:
   single: [thesis, gamma-0.99, gamma-0.97, reward-x0.1, obs-norm, q-bound, preact-0.01,
            trunc-terminal, noise-per-env, handover-150k, td3, layernorm, controller]
-  combined: [thesis, robust, robust-noise, controller]
+  combined: [thesis, robust, robust-noise, default, default-gv, controller]
