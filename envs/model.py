@@ -47,7 +47,7 @@ def mjcf(p: RobotParams) -> str:
     return f"""
 <mujoco model="skid_steer">
   <option timestep="{1.0 / p.physics_hz}" integrator="implicitfast" solver="Newton"
-          iterations="{p.solver_iterations}" ls_iterations="{p.ls_iterations}">
+          cone="{p.friction_cone}" iterations="{p.solver_iterations}" ls_iterations="{p.ls_iterations}">
     <flag eulerdamp="disable"/>
   </option>
   <worldbody>

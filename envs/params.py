@@ -39,6 +39,10 @@ class RobotParams:
     control_hz: int = _doc("control rate in Hz; physics_hz must be a multiple of it", default=10)
     episode_steps: int = _doc("control steps per episode before truncation", default=100)
     wheel_geom: str = _doc("wheel collision shape: 'sphere' (1 contact) or 'cylinder' (3)", default="sphere")
+    friction_cone: str = _doc(
+        "contact friction cone: 'elliptic' (isotropic Coulomb, heading-independent) or 'pyramidal' "
+        "(MuJoCo's default, anisotropic once sliding; see PHYSICS.md)", default="elliptic"
+    )
     solver_iterations: int = _doc("Newton solver iterations per physics step", default=4)
     ls_iterations: int = _doc("line-search iterations per solver iteration", default=8)
     arena_half_size: float = _doc("episode terminates when |x| or |y| exceeds this, in m", default=50.0)
@@ -80,6 +84,10 @@ class RobotParams:
         if self.wheel_geom not in ("sphere", "cylinder"):
             raise ValueError(
                 f"robot.wheel_geom must be 'sphere' or 'cylinder', got {self.wheel_geom!r}"
+            )
+        if self.friction_cone not in ("elliptic", "pyramidal"):
+            raise ValueError(
+                f"robot.friction_cone must be 'elliptic' or 'pyramidal', got {self.friction_cone!r}"
             )
         if not -1.0 <= self.flip_cos < 1.0:
             raise ValueError(f"robot.flip_cos must lie in [-1, 1), got {self.flip_cos!r}")
@@ -133,4 +141,5 @@ class TaskParams:
             raise ValueError(
                 f"task.v_cmd_low ({self.v_cmd_low}) must not exceed task.v_cmd_high ({self.v_cmd_high})"
             )
+
 

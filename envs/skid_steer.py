@@ -77,6 +77,11 @@ def reward_terms(
     }
 
 
+def start_heading(rng: jax.Array) -> jax.Array:
+    """The heading in [-pi, pi) that `SkidSteerEnv.reset_to` draws from its key."""
+    return jax.random.uniform(jax.random.split(rng)[0], (), minval=-jnp.pi, maxval=jnp.pi)
+
+
 class SkidSteerEnv(Env):
     """Track a commanded (v, omega) with wheel torques; one control step = `substeps` MJX steps."""
 
@@ -123,9 +128,11 @@ class SkidSteerEnv(Env):
         return self.reset_to(rng, self.sample_command(key))
 
     def reset_to(self, rng: jax.Array, command: jax.Array) -> State:
-        """Reset from rest at a random heading with the given (v_cmd, omega_cmd)."""
-        heading_key, rng = jax.random.split(rng)
-        heading = jax.random.uniform(heading_key, (), minval=-jnp.pi, maxval=jnp.pi)
+        """Reset from rest at a random heading (`start_heading(rng)`) with the given (v_cmd, omega_cmd)."""
+        return self.reset_at(jax.random.split(rng)[1], command, start_heading(rng))
+
+    def reset_at(self, rng: jax.Array, command: jax.Array, heading: jax.Array) -> State:
+        """Reset from rest at `heading` (rad, about z) with the given (v_cmd, omega_cmd)."""
         quat = jnp.array([jnp.cos(heading / 2), 0.0, 0.0, jnp.sin(heading / 2)])
         qpos = self._init_data.qpos.at[3:7].set(quat)
         data = self._init_data.replace(qpos=qpos)

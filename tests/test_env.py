@@ -72,6 +72,43 @@ def test_equal_torques_drive_straight(env, env_reset_to, env_step):
     assert abs(lateral) < 1e-3 * np.linalg.norm(travelled) + 1e-4  # < 1 mm per m travelled
 
 
+def test_sliding_wheels_accelerate_at_mu_g_at_every_heading():
+    """Elliptic friction cone: once the wheels slide, traction is mu m g whatever the heading.
+
+    mu = 0.03: each wheel carries m g / 4 = 61.3 N and can pass at most mu 61.3 N x R = 0.216 N m
+    to the floor, so 3 N m spins it up and the tyre slides. The chassis then feels the full
+    Coulomb force mu m g (the armature only spins the wheels), a = mu g = 0.2943 m/s^2, v(2 s) =
+    0.5886 m/s, and four equal forces give no yaw. A pyramidal cone gives 0.40-0.58 m/s and up to
+    0.2 rad/s of yaw over these headings (envs/PHYSICS.md).
+    """
+    from envs import SkidSteerEnv
+
+    mu, g = 0.03, 9.81
+    env = SkidSteerEnv(RobotParams(friction=mu), TaskParams(action_dim=4))
+    headings = jnp.deg2rad(jnp.array([0.0, 20.0, 45.0, 70.0, 90.0]))
+    cmd = jnp.array([1.5, 0.0])
+    state = jax.jit(jax.vmap(lambda h: env.reset_at(jax.random.PRNGKey(0), cmd, h)))(headings)
+    step = jax.jit(jax.vmap(env.step))
+    full = jnp.ones((len(headings), 4))
+    speeds, yaw = [], []
+    for _ in range(20):
+        state = step(state, full)
+        speeds.append(np.asarray(state.info["speed"]))
+        yaw.append(np.asarray(state.info["yaw_rate"]))
+    speeds, yaw = np.array(speeds), np.array(yaw)
+    t = 0.1 * np.arange(1, 21)
+    np.testing.assert_allclose(speeds, np.broadcast_to(mu * g * t[:, None], speeds.shape), atol=2e-3)
+    np.testing.assert_allclose(speeds[-1], mu * g * 2.0, rtol=1e-3)
+    assert np.ptp(speeds[-1]) < 1e-4  # m/s across headings
+    assert np.max(np.abs(yaw)) < 1e-4  # rad/s
+    # The tyres really slide: j w' = tau - mu (m g / 4) R - c w, so w(t) = (tau - mu m g R / 4) / c
+    # (1 - exp(-c t / j)) and the rim runs at w R = 0.734 m/s after 2 s, ahead of the chassis.
+    drive = 3.0 - mu * P.mass * g / 4 * P.wheel_radius
+    rim = drive / P.wheel_damping * (1 - math.exp(-P.wheel_damping * 2.0 / P.wheel_inertia)) * P.wheel_radius
+    np.testing.assert_allclose(np.asarray(state.pipeline_state.qvel[:, 6:]) * P.wheel_radius, rim, rtol=0.01)
+    assert rim > speeds[-1].max() + 0.1
+
+
 @pytest.mark.parametrize("action, torques", [
     ([1.0], [3, 3, 3, 3]), ([-1.0], [0, 0, 0, 0]), ([0.0], [1.5, 1.5, 1.5, 1.5]),
     ([-1.0, 1.0], [0, 0, 3, 3]), ([0.5, 0.0], [2.25, 2.25, 1.5, 1.5]),
@@ -184,6 +221,7 @@ def test_observation_noise_changes_only_the_observation():
     ("wheel_damping", -0.1, "robot.wheel_damping"), ("wheel_geom", "box", "robot.wheel_geom"),
     ("wheel_mass", 7.0, "robot.wheel_mass"), ("yaw_inertia", 0.1, "robot.yaw_inertia"),
     ("track_width", 0.0, "robot.track_width"), ("flip_cos", 1.0, "robot.flip_cos"),
+    ("friction_cone", "round", "robot.friction_cone"),
 ])
 def test_invalid_robot_parameters_name_the_field(field, value, message):
     with pytest.raises(ValueError, match=message.replace(".", r"\.")):
