@@ -4,13 +4,13 @@ from brax.envs import register_environment
 
 from envs.bound import episode_from_rest, full_torque_bound, full_torque_speeds
 from envs.expert import expert_torques
-from envs.params import RobotParams, TaskParams
+from envs.params import Randomization, RobotParams, TaskParams
 from envs.skid_steer import ENV_NAME, OBS_FIELDS, SkidSteerEnv, action_to_torques, torques_to_action
 
 register_environment(ENV_NAME, SkidSteerEnv)
 
 __all__ = [
-    "ENV_NAME", "OBS_FIELDS", "RobotParams", "SkidSteerEnv", "TaskParams", "action_to_torques",
-    "episode_from_rest",
-    "expert_torques", "full_torque_bound", "full_torque_speeds", "torques_to_action",
+    "ENV_NAME", "OBS_FIELDS", "Randomization", "RobotParams", "SkidSteerEnv", "TaskParams",
+    "action_to_torques", "episode_from_rest", "expert_torques", "full_torque_bound", "full_torque_speeds",
+    "torques_to_action",
 ]

@@ -143,3 +143,58 @@ class TaskParams:
             )
 
 
+
+Range = tuple[float, float]
+"""A closed interval (low, high) that a per-env value is drawn from, uniformly."""
+
+
+@dataclass(frozen=True)
+class Randomization:
+    """Domain randomisation (SPEC §9): per-env physics and sensing drawn uniformly at every
+    episode start from the reset key. Off by default; off means the nominal robot, bit for bit.
+    Scales multiply the `RobotParams` value. The default ranges are ours."""
+
+    enabled: bool = _doc("draw the ranges below at every reset (off: nominal robot)", default=False)
+    mass_scale: Range = _doc(
+        "factor on the chassis mass and inertia (wheel bodies and armature unchanged)", default=(0.8, 1.2)
+    )
+    friction_scale: Range = _doc("factor on the floor and wheel friction coefficient", default=(0.7, 1.1))
+    damping_scale: Range = _doc("factor on the wheel-joint viscous damping", default=(0.5, 1.5))
+    inertia_scale: Range = _doc("factor on the wheel rotation inertia (armature)", default=(0.8, 1.2))
+    torque_gain: Range = _doc(
+        "motor gain g: the wheel receives g x the commanded torque (may exceed torque_max)",
+        default=(0.9, 1.1),
+    )
+    noise_v: Range = _doc(
+        "std of extra Gaussian noise on the observed speed in m/s (adds to task.obs_noise_v in "
+        "quadrature)", default=(0.0, 0.02)
+    )
+    noise_omega: Range = _doc(
+        "std of extra Gaussian noise on the observed yaw rate in rad/s (adds to "
+        "task.obs_noise_omega in quadrature)", default=(0.0, 0.02)
+    )
+    latency_prob: float = _doc(
+        "probability that an episode runs with one control step of action latency (the torque "
+        "applied at step t is the action of step t-1; nothing is applied at the first step)",
+        default=0.25,
+    )
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise ValueError(f"randomization.enabled must be true or false, got {self.enabled!r}")
+        positive = ("mass_scale", "friction_scale", "inertia_scale", "torque_gain")
+        for name in positive + ("damping_scale", "noise_v", "noise_omega"):
+            value = getattr(self, name)
+            if (not isinstance(value, tuple) or len(value) != 2
+                    or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in value)):
+                raise ValueError(f"randomization.{name} must be a (low, high) pair of finite numbers, "
+                                 f"got {value!r}")
+            low, high = value
+            if low > high:
+                raise ValueError(f"randomization.{name}: low ({low}) must not exceed high ({high})")
+            if name in positive and low <= 0:
+                raise ValueError(f"randomization.{name} must be positive, got low = {low}")
+            if low < 0:
+                raise ValueError(f"randomization.{name} must be >= 0, got low = {low}")
+        if not isinstance(self.latency_prob, (int, float)) or not 0.0 <= self.latency_prob <= 1.0:
+            raise ValueError(f"randomization.latency_prob must lie in [0, 1], got {self.latency_prob!r}")

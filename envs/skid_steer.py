@@ -10,7 +10,8 @@ from mujoco import mjx
 
 from envs.expert import expert_torques
 from envs.model import mj_model
-from envs.params import RobotParams, TaskParams
+from envs.params import Randomization, RobotParams, TaskParams
+from envs.randomization import randomized_model, sample
 
 ENV_NAME = "skid_steer"
 OBS_FIELDS = ("v_cmd", "omega_cmd", "e_v", "e_omega", "a_v", "a_omega")
@@ -51,16 +52,23 @@ def torques_to_action(torques: jax.Array, robot: RobotParams, action_dim: int) -
     return jnp.clip(2.0 * (reduced - robot.torque_min) / span - 1.0, -1.0, 1.0)
 
 
-def chassis_motion(data: mjx.Data) -> tuple[jax.Array, jax.Array, jax.Array]:
+def chassis_motion(qpos: jax.Array, qvel: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
     """Forward speed in the heading frame, yaw rate, and the z component of the chassis up-axis."""
-    quat = data.qpos[3:7]
+    quat = qpos[3:7]
     forward = bmath.rotate(jnp.array([1.0, 0.0, 0.0]), quat)[:2]
     heading = forward / jnp.maximum(jnp.linalg.norm(forward), 1e-6)
-    speed = jnp.dot(data.qvel[:2], heading)
+    speed = jnp.dot(qvel[:2], heading)
     # A free joint's angular velocity is in the body frame; rotate it to the world to get yaw.
-    yaw_rate = bmath.rotate(data.qvel[3:6], quat)[2]
+    yaw_rate = bmath.rotate(qvel[3:6], quat)[2]
     up_z = bmath.rotate(jnp.array([0.0, 0.0, 1.0]), quat)[2]
     return speed, yaw_rate, up_z
+
+
+def observation(command: jax.Array, speed: jax.Array, yaw_rate: jax.Array, prev_speed: jax.Array,
+                prev_yaw_rate: jax.Array, dt: float) -> jax.Array:
+    """[v_cmd, omega_cmd, e_v, e_omega, a_v, a_omega] (SPEC §3) from the (observed) motion."""
+    return jnp.stack([command[0], command[1], command[0] - speed, command[1] - yaw_rate,
+                      (speed - prev_speed) / dt, (yaw_rate - prev_yaw_rate) / dt])
 
 
 def reward_terms(
@@ -83,9 +91,14 @@ def start_heading(rng: jax.Array) -> jax.Array:
 
 
 class SkidSteerEnv(Env):
-    """Track a commanded (v, omega) with wheel torques; one control step = `substeps` MJX steps."""
+    """Track a commanded (v, omega) with wheel torques; one control step = `substeps` MJX steps.
 
-    def __init__(self, robot: RobotParams | None = None, task: TaskParams | None = None, **kw):
+    With `randomization.enabled`, every reset draws per-env physics (`state.info["randomization"]`)
+    and `step` simulates them; `info["torques"]` stays the commanded torques, `pipeline_state.ctrl`
+    holds what reached the wheels (gain and latency applied)."""
+
+    def __init__(self, robot: RobotParams | None = None, task: TaskParams | None = None,
+                 randomization: Randomization | None = None, **kw):
         # brax.envs.get_environment passes keyword overrides; route them to the right dataclass.
         robot = robot or RobotParams()
         task = task or TaskParams()
@@ -96,7 +109,9 @@ class SkidSteerEnv(Env):
             raise TypeError(f"unknown SkidSteerEnv parameters {sorted(unknown)}")
         self.robot = RobotParams(**{**robot.__dict__, **robot_keys})
         self.task = TaskParams(**{**task.__dict__, **task_keys})
+        self.randomization = randomization or Randomization()
         self.mj_model = mj_model(self.robot)
+        self._chassis = self.mj_model.body("chassis").id
         self.sys = mjx.put_model(self.mj_model)
         self._init_data = mjx.make_data(self.mj_model)
 
@@ -146,21 +161,25 @@ class SkidSteerEnv(Env):
             "torques": jnp.zeros(4),
             "steps": jnp.zeros((), jnp.int32),
             "truncation": zero,
-            "rng": rng,
         }
+        if self.randomization.enabled:
+            rng, key = jax.random.split(rng)
+            info["randomization"] = sample(key, self.randomization)
+        info["rng"] = rng
         obs = jnp.stack([command[0], command[1], command[0], command[1], zero, zero])
         return State(data, obs, zero, zero, metrics, info)
 
     def step(self, state: State, action: jax.Array) -> State:
         """Hold the action's torques for all substeps, then observe, reward and check the end."""
         torques = action_to_torques(action, self.robot)
-        data0 = state.pipeline_state.replace(ctrl=torques)
+        sys, ctrl, noise_v, noise_omega = self._physics(state.info, torques)
+        data0 = state.pipeline_state.replace(ctrl=ctrl)
 
         def substep(data, _):
-            return mjx.step(self.sys, data), None
+            return mjx.step(sys, data), None
 
         data, _ = jax.lax.scan(substep, data0, None, length=self.robot.substeps)
-        speed, yaw_rate, up_z = chassis_motion(data)
+        speed, yaw_rate, up_z = chassis_motion(data.qpos, data.qvel)
         info = state.info
         dt = self.robot.control_dt
         command = info["command"]
@@ -172,12 +191,9 @@ class SkidSteerEnv(Env):
         reward = sum(terms.values())
 
         rng, kv, kw = jax.random.split(info["rng"], 3)
-        seen_speed = speed + self.task.obs_noise_v * jax.random.normal(kv)
-        seen_yaw = yaw_rate + self.task.obs_noise_omega * jax.random.normal(kw)
-        obs = jnp.stack([
-            command[0], command[1], command[0] - seen_speed, command[1] - seen_yaw,
-            (seen_speed - info["speed"]) / dt, (seen_yaw - info["yaw_rate"]) / dt,
-        ])
+        seen_speed = speed + noise_v * jax.random.normal(kv)
+        seen_yaw = yaw_rate + noise_omega * jax.random.normal(kw)
+        obs = observation(command, seen_speed, seen_yaw, info["speed"], info["yaw_rate"], dt)
 
         steps = info["steps"] + 1
         xy = data.qpos[:2]
@@ -191,6 +207,16 @@ class SkidSteerEnv(Env):
                 "truncation": truncated.astype(jnp.float32), "rng": rng}
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done,
                              metrics=metrics, info=info)
+
+    def _physics(self, info: dict, torques: jax.Array) -> tuple[mjx.Model, jax.Array, jax.Array, jax.Array]:
+        """Model, wheel torques and observation noise stds of this step: nominal, or the episode's draw."""
+        noise_v, noise_omega = self.task.obs_noise_v, self.task.obs_noise_omega
+        if not self.randomization.enabled:
+            return self.sys, torques, noise_v, noise_omega
+        draw = info["randomization"]
+        applied = jnp.where(draw["latency"] > 0, info["torques"], torques)
+        return (randomized_model(self.sys, draw, self._chassis), draw["torque_gain"] * applied,
+                jnp.hypot(noise_v, draw["noise_v"]), jnp.hypot(noise_omega, draw["noise_omega"]))
 
     @staticmethod
     def _metric_names() -> tuple[str, ...]:

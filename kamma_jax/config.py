@@ -11,7 +11,7 @@ from typing import Any
 
 import yaml
 
-from envs.params import RobotParams, TaskParams
+from envs.params import Randomization, RobotParams, TaskParams
 from envs.params import documented as _doc
 
 ALGOS = ("ddpg", "ka-ddpg", "kamma", "kamma-il")
@@ -151,6 +151,9 @@ class ExperimentConfig:
     description: str = _doc("free text describing the variant", default="")
     robot: RobotParams = _doc("physical robot and simulation", default_factory=RobotParams)
     task: TaskParams = _doc("command, observation, reward and expert", default_factory=TaskParams)
+    randomization: Randomization = _doc(
+        "domain randomisation of physics and sensing, drawn per env at each reset (off by default)",
+        default_factory=Randomization)
     agent: AgentConfig = _doc("learner", default_factory=AgentConfig)
     schedule: ScheduleConfig = _doc("expert schedule", default_factory=ScheduleConfig)
     curriculum: CurriculumConfig = _doc("command curriculum", default_factory=CurriculumConfig)

@@ -61,7 +61,7 @@ def shape_key(cfg: C.ExperimentConfig) -> tuple:
 
 def make_env(cfg: C.ExperimentConfig) -> SkidSteerEnv:
     """The four-wheel env the trainer drives (learner action spaces are embedded in it)."""
-    return SkidSteerEnv(cfg.robot, dataclasses.replace(cfg.task, action_dim=4))
+    return SkidSteerEnv(cfg.robot, dataclasses.replace(cfg.task, action_dim=4), cfg.randomization)
 
 
 @dataclass

@@ -12,7 +12,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from envs import RobotParams, SkidSteerEnv, TaskParams  # noqa: E402
+from envs import Randomization, RobotParams, SkidSteerEnv, TaskParams  # noqa: E402
 from kamma_jax import config as C  # noqa: E402
 
 TINY = {
@@ -36,6 +36,18 @@ def env_step(env):
 @pytest.fixture(scope="session")
 def env_reset_to(env):
     return jax.jit(env.reset_to)
+
+
+@pytest.fixture(scope="session")
+def dr_env() -> SkidSteerEnv:
+    """The default robot with domain randomisation on (default ranges)."""
+    return SkidSteerEnv(RobotParams(), TaskParams(action_dim=4), Randomization(enabled=True))
+
+
+@pytest.fixture(scope="session")
+def dr_step(dr_env):
+    """Jitted, vmapped step of `dr_env`: one compile serves every batch of the same size."""
+    return jax.jit(jax.vmap(dr_env.step))
 
 
 @pytest.fixture(scope="session")
