@@ -10,14 +10,19 @@ import jax.numpy as jnp
 
 from envs.skid_steer import SkidSteerEnv
 
+EPISODE_SEED = 0
+"""Seed of the reset key of every episode from rest: it fixes the start heading (and, with
+randomisation on, the drawn physics)."""
+
 
 def episode_from_rest(env: SkidSteerEnv, policy: Callable[[jax.Array], jax.Array],
                       command: jax.Array, steps: int) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """Speed (steps,), applied torques (steps, 4) and yaw rate (steps,) after each control step
+    """Speed (steps,), commanded torques (steps, 4) and yaw rate (steps,) after each control step
     of one episode from rest with speed command `command` (yaw 0); `policy` maps an observation
-    to the env's brax action. Pure: vmap it over commands or policies."""
-    state = env.reset_to(jax.random.PRNGKey(0), jnp.stack([jnp.asarray(command, jnp.float32),
-                                                           jnp.float32(0.0)]))
+    to the env's brax action. The torques are the applied ones unless randomisation scales or
+    delays them. Pure: vmap it over commands or policies."""
+    state = env.reset_to(jax.random.PRNGKey(EPISODE_SEED),
+                         jnp.stack([jnp.asarray(command, jnp.float32), jnp.float32(0.0)]))
 
     def step(state, _):
         state = env.step(state, policy(state.obs))

@@ -61,7 +61,7 @@ def test_full_torque_speeds_match_analytic(env):
 
 
 def test_equal_torques_drive_straight(env, env_reset_to, env_step):
-    states = rollout(env, env_reset_to, env_step, jnp.full(4, 0.5), 30, key=3)
+    states = rollout(env, env_reset_to, env_step, jnp.full(4, 0.5, jnp.float32), 30, key=3)
     yaw = np.array([float(s.info["yaw_rate"]) for s in states])
     start = np.asarray(env_reset_to(jax.random.PRNGKey(3), jnp.array([1.5, 0.0])).pipeline_state.qpos)
     end = np.asarray(states[-1].pipeline_state.qpos)
