@@ -78,11 +78,12 @@ _torques = jax.jit(action_to_torques, static_argnums=1)
 
 
 def episode_from_rest(env: SkidSteerEnv, policy: Callable[[np.ndarray], np.ndarray], command: float,
-                      steps: int, settings: SolverSettings = SolverSettings()
+                      steps: int, settings: SolverSettings = SolverSettings(), heading: float | None = None
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Speed (steps,), torques (steps, 4) and yaw rate (steps,) after each control step, as
-    `envs.bound.episode_from_rest` gives for MJX: same start state (its reset key), observation,
-    action mapping and control step, but `mujoco.mj_step` in float64 with `settings`.
+    `envs.bound.episode_from_rest` gives for MJX: same start state (its reset key; or `heading`
+    in rad), observation, action mapping and control step, but `mujoco.mj_step` in float64 with
+    `settings`.
 
     `policy` maps a numpy observation to a brax action in [-1, 1]^d. Nominal physics and no
     observation noise: the env's randomisation must be off and its noise zero to compare."""
@@ -93,7 +94,8 @@ def episode_from_rest(env: SkidSteerEnv, policy: Callable[[np.ndarray], np.ndarr
     model.opt.noslip_iterations = settings.noslip_iterations
     data = mujoco.MjData(model)
     cmd = jnp.array([command, 0.0], jnp.float32)
-    start = env.reset_to(jax.random.PRNGKey(bound.EPISODE_SEED), cmd)
+    key = jax.random.PRNGKey(bound.EPISODE_SEED)
+    start = env.reset_to(key, cmd) if heading is None else env.reset_at(key, cmd, jnp.float32(heading))
     data.qpos[:] = np.asarray(start.pipeline_state.qpos)
     obs, speed, yaw_rate = np.asarray(start.obs), jnp.float32(0.0), jnp.float32(0.0)
     out = []
