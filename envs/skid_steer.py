@@ -208,7 +208,8 @@ class SkidSteerEnv(Env):
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done,
                              metrics=metrics, info=info)
 
-    def _physics(self, info: dict, torques: jax.Array) -> tuple[mjx.Model, jax.Array, jax.Array, jax.Array]:
+    def _physics(self, info: dict, torques: jax.Array
+                 ) -> tuple[mjx.Model, jax.Array, float | jax.Array, float | jax.Array]:
         """Model, wheel torques and observation noise stds of this step: nominal, or the episode's draw."""
         noise_v, noise_omega = self.task.obs_noise_v, self.task.obs_noise_omega
         if not self.randomization.enabled:
