@@ -9,7 +9,10 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # importing the config imports JAX and MuJoCo; main does it when needed
+    from kamma_jax.config import ExperimentConfig
 
 FLAGS = {
     "algo": ("agent.algo", str), "curriculum": ("curriculum.kind", str),
@@ -58,7 +61,7 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
-def resolve(args: argparse.Namespace) -> Any:
+def resolve(args: argparse.Namespace) -> ExperimentConfig:
     """The config the flags describe (validated); a run's saved config under --resume."""
     from kamma_jax import config as C
     from kamma_jax.errors import UserError

@@ -20,7 +20,13 @@ import numpy as np
 import yaml
 
 from kamma_jax import config as C
-from kamma_jax.errors import ArgumentParser, UserError, reading_input, run_command
+from kamma_jax.errors import (
+    EXIT_DIVERGED,
+    ArgumentParser,
+    UserError,
+    reading_input,
+    run_command,
+)
 from kamma_jax.evaluate import GRADE_ORDER, METRICS, STABILITY_RULE, _jsonable
 from kamma_jax.run_logging import history
 from kamma_jax.rundir import RunDir, Variant, write_text
@@ -234,7 +240,11 @@ def tables_md(results: dict[str, Any], tables: dict[str, list[str]]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = ArgumentParser(prog="python -m kamma_jax.grid", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+                        epilog="Phase lines and progress bars read as in train.py --help.\n"
+                               "Exit status: 0 done, 1 a pack diverged, 2 a bad value or an --out "
+                               "holding\nother runs (one line says which), 130 stopped: run the "
+                               "same command again to continue.",
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("grid", help="grid name in configs/grids/ or a YAML path")
     ap.add_argument("--out", required=True, help="output directory")
     ap.add_argument("--seeds", type=int, help="seeds per variant (default: the grid's)")
@@ -253,8 +263,14 @@ def main(argv: list[str] | None = None) -> int:
     with reading_input():
         grid = load_grid(args.grid, args.seeds, args.episodes, args.variants, args.set)
     again = [a for a in (sys.argv[1:] if argv is None else argv) if a != "--overwrite"]
-    res = run_grid(grid, Path(args.out), args.max_agents, args.overwrite, not args.no_progress,
-                   shlex.join(["python", "-m", "kamma_jax.grid", *again]))
+    from kamma_jax.runner import DivergenceError
+
+    try:
+        res = run_grid(grid, Path(args.out), args.max_agents, args.overwrite,
+                       not args.no_progress, shlex.join(["python", "-m", "kamma_jax.grid", *again]))
+    except DivergenceError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_DIVERGED
     print((Path(args.out) / "tables.md").read_text())
     print(f"grid wall time {res['wall_s']:.1f} s; packs: " + "; ".join(
         f"{'+'.join(p['variants'])}: {p['agents']} agents, compile {p['compile_s']:.1f} s, "

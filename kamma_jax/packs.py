@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import jax
@@ -115,7 +116,7 @@ class LoadedRun:
     history: list[dict[str, np.ndarray]]
 
 
-def load_run(run_dir: Any) -> LoadedRun:
+def load_run(run_dir: str | Path) -> LoadedRun:
     """Rebuild a run's pack and restore its latest checkpoint."""
     run = RunDir(run_dir)
     pack = build_pack(read_variants(run))

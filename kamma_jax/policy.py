@@ -11,8 +11,10 @@ one and hides the 4-slot actor layout, the observation normaliser and the torque
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import jax
@@ -37,8 +39,9 @@ class Policy:
     apply: Callable[[Any, jax.Array], jax.Array]
     """(params, observation) -> the env's brax action in [-1, 1]^4; pure, for use under jit."""
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "_jitted", jax.jit(self.apply))
+    @functools.cached_property
+    def _jitted(self) -> Callable[[Any, jax.Array], jax.Array]:
+        return jax.jit(self.apply)
 
     def action(self, obs: Any) -> np.ndarray:
         """The env's brax action in [-1, 1]^4 (what `env.step` takes)."""
@@ -61,7 +64,7 @@ def _agent_index(labels: list[str], agent: int | str) -> int:
     return agent
 
 
-def load(run_dir: Any, agent: int | str = 0) -> Policy:
+def load(run_dir: str | Path, agent: int | str = 0) -> Policy:
     """The saved final policy of agent `agent` (index or label) of a finished run."""
     run = RunDir(run_dir)
     pack = build_pack(read_variants(run))

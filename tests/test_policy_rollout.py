@@ -12,7 +12,7 @@ import pytest
 from envs import torques_to_action
 from kamma_jax import grid, policy, rollout
 from kamma_jax.errors import UserError, run_command
-from kamma_jax.evaluate import episode_metrics, ramp_commands
+from kamma_jax.evaluate import agent_rows
 
 
 @pytest.fixture(scope="module")
@@ -26,21 +26,19 @@ def policies(run_dir) -> dict[str, policy.Policy]:
     return {label: policy.load(run_dir, agent=label) for label in labels}
 
 
-def test_policy_torques_drive_the_evaluations_episodes(run_dir, policies):
-    """The loaded policy's episode from rest reproduces, per agent and command, the tracking
-    error and smoothness (a function of the applied torques) in eval.json."""
+def test_loaded_policies_reproduce_eval_json(run_dir, policies):
+    """The evaluation run again on the loader's policies (stacked in eval.json's agent order)
+    gives eval.json's per-episode tracking errors and smoothness (a function of the applied
+    torques): the loader restores exactly the parameters, normaliser and layout evaluated."""
+    import jax
+    import jax.numpy as jnp
+
     ev = json.loads((run_dir / "eval.json").read_text())
-    cmds = ramp_commands()
-    for i, (label, pi) in enumerate(policies.items()):
-        for k in (0, 49):
-            ep = rollout.episodes(pi, float(cmds[k]))["agent"]
-            m = episode_metrics(ep["speed"][None], ep["torques"][None], cmds[k:k + 1], pi.env.dt)
-            np.testing.assert_allclose(m["tracking_error"], [ev["tracking_error"][i][k]],
-                                       rtol=1e-5, err_msg=label)
-            # Smoothness sums squared torque changes of ~1e-5 N m: float32 rounding of the
-            # vmapped evaluation shows at 1e-4 relative.
-            np.testing.assert_allclose(m["smoothness"], [ev["smoothness"][i][k]], rtol=1e-3,
-                                       err_msg=label)
+    pis = [policies[label] for label in ev["labels"]]
+    params = jax.tree.map(lambda *xs: jnp.stack(xs), *[pi.params for pi in pis])
+    rows = agent_rows(pis[0].env, pis[0].apply, params, pis[0].cfg.robot.episode_steps)
+    for key in ("tracking_error", "smoothness"):
+        np.testing.assert_allclose(rows[key], ev[key], rtol=1e-6, err_msg=key)
 
 
 def test_act_gives_the_torques_the_env_applies(policies, env, env_reset_to, env_step):

@@ -184,7 +184,7 @@ def test_invalid_ranges_name_the_field(field, value, message):
 
 def test_config_section_reaches_the_env():
     from kamma_jax import config as C
-    from kamma_jax.runner import make_env
+    from kamma_jax.packs import make_env
 
     cfg = C.from_dict({"randomization": {"enabled": True, "mass_scale": [0.9, 1.1]}})
     assert cfg.randomization.mass_scale == (0.9, 1.1) and cfg.randomization.enabled
