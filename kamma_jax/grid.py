@@ -18,6 +18,7 @@ import numpy as np
 import yaml
 
 from kamma_jax import config as C
+from kamma_jax import stats
 from kamma_jax.evaluate import GRADE_ORDER, METRICS, STABILITY_RULE, _jsonable
 
 CONTROLLER = "controller"
@@ -95,7 +96,8 @@ def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bo
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     results: dict[str, Any] = {"grid": grid.name, "seeds": list(grid.seeds), "variants": {},
-                               "packs": [], "stability_rule": STABILITY_RULE}
+                               "packs": [], "stability_rule": STABILITY_RULE,
+                               "tables": grid.tables}
     for i, names in enumerate(packs(grid, max_agents)):
         run_dir = out / "runs" / f"pack{i}-{'+'.join(names)}"
         variants = [runner.Variant(n, grid.variants[n], grid.seeds) for n in names]
@@ -133,47 +135,68 @@ def device_summary() -> dict[str, Any]:
     import jax
 
     dev = jax.devices()[0]
-    stats = dev.memory_stats() or {}
-    peak = stats.get("peak_bytes_in_use")
+    memory = dev.memory_stats() or {}
+    peak = memory.get("peak_bytes_in_use")
     return {"device": f"{dev.platform}:{dev.device_kind}", "count": jax.device_count(),
             "peak_memory_gib": peak / 2**30 if peak else None}
 
 
-def _row(name: str, r: dict[str, Any], bound: np.ndarray, ctrl: np.ndarray) -> str:
-    te = np.asarray(r["tracking_error"], float)
+def _row(name: str, r: dict[str, Any], bound: np.ndarray, ctrl: np.ndarray, intervals: bool,
+         reps: int) -> str:
+    """One table line; a row without `stability` is the deterministic Controller (one 'seed')."""
+    st = stats.seed_stats(r, ctrl, intervals, reps)
     sm = np.asarray(r["smoothness"], float)
     ss = np.asarray(r["steady_state_error"], float)
     conv = [c for c in r.get("convergence_episode", []) if c is not None]
     conv_s = f"{np.mean(conv):.0f}" if conv else "—"
     if len(conv) < len(r.get("convergence_episode", [])):
         conv_s += f" ({len(r['convergence_episode']) - len(conv)} n/c)"
-    return (f"| {name} | {te.mean():.3f} ± {te.std():.3f} | {sm.mean():.3g} ± {sm.std():.3g} | "
-            f"{conv_s} | {r.get('stability', {}).get('grade', '—')} | "
-            f"{te.mean() / bound.mean():.2f} | {te.mean() / ctrl.mean():.2f} | "
-            f"{ss.mean():.3f} |")
+    controller = "stability" not in r
+    ci = f" [{st.iqm_ci[0]:.3f}, {st.iqm_ci[1]:.3f}]" if st.iqm_ci and not controller else ""
+    col = "—" if controller else f"{st.collapsed}/{st.seeds}"
+    return (f"| {name} | {st.mean:.3f} ± {st.std:.3f} | {st.iqm:.3f}{ci} | {st.median_seed:.3f} | "
+            f"{col} | {sm.mean():.3g} ± {sm.std():.3g} | {conv_s} | "
+            f"{r.get('stability', {}).get('grade', '—')} | {st.mean / bound.mean():.2f} | "
+            f"{st.mean / ctrl.mean():.2f} | {ss.mean():.3f} | {st.steady_median_seed:.3f} |")
 
 
-def tables_md(results: dict[str, Any], tables: dict[str, list[str]]) -> str:
-    """Tables in the thesis's format plus ratios to the bound and the Controller."""
+TABLE_HEADER = ("| Method | Tracking error (m/s) | IQM [95 % CI] | Median seed | Collapsed | Smoothness | "
+                "Convergence episode | Stability | TE/bound | TE/Ctrl | Steady-state error (m/s) | "
+                "Steady-state, median seed |")
+
+
+def tables_md(results: dict[str, Any], tables: dict[str, list[str]], reps: int = stats.REPS,
+              intervals: bool | None = None) -> str:
+    """Tables in the thesis's format plus seed statistics and ratios to the bound and the Controller.
+
+    Bootstrap intervals need rliable (`intervals=None`: where it is installed); without it the
+    IQM column has no interval and `python -m kamma_jax.stats` adds them later.
+    """
+    intervals = stats.have_rliable() if intervals is None else intervals
     bound = np.asarray(results["full_torque_bound"], float)
     ctrl_row = results["controller"]
     ctrl = np.asarray(ctrl_row["tracking_error"], float)
-    lines = [f"# {results['grid']} grid: seeds {results['seeds']}", "",
+    ci_note = (f"95 % stratified-bootstrap interval over seeds ({reps} resamples, rliable)" if intervals
+               else "no interval: rliable is not installed here; `python -m kamma_jax.stats DIR` adds it")
+    lines = [f"# {results['grid']} grid: {len(results['seeds'])} seeds {results['seeds']}", "",
              "Tracking error (m/s) and smoothness are mean ± std over all 50 ramp episodes of all "
-             "seeds. TE/bound and TE/Ctrl divide the mean tracking error by the full-torque bound's "
+             "seeds. IQM: interquartile mean over seeds of the per-seed mean tracking error (with "
+             f"fewer than 4 seeds it trims nothing and equals the mean), {ci_note}. Median seed: "
+             "median over seeds of the per-seed mean tracking error. Collapsed: "
+             f"{stats.COLLAPSE_RULE} ({stats.collapse_threshold(ctrl):.3f} m/s). TE/bound and "
+             "TE/Ctrl divide the mean tracking error by the full-torque bound's "
              f"mean ({bound.mean():.3f} m/s) and the Controller's ({ctrl.mean():.3f} m/s). "
-             "Convergence episode: mean over seeds (n/c = not converged). Stability: "
-             f"{results['stability_rule']}", ""]
-    header = ("| Method | Tracking error (m/s) | Smoothness | Convergence episode | Stability | "
-              "TE/bound | TE/Ctrl | Steady-state error (m/s) |")
+             "Steady-state error: mean over the last 3 s, averaged over all episodes, and its "
+             "per-seed mean at the median seed. Convergence episode: mean over seeds (n/c = not "
+             f"converged). Stability: {results['stability_rule']}", ""]
     for table, names in tables.items():
-        lines += [f"## Table {table}", "", header, "|" + "---|" * 8]
+        lines += [f"## Table {table}", "", TABLE_HEADER, "|" + "---|" * 12]
         for n in names:
             if n == CONTROLLER:
-                lines.append(_row("Controller", {**ctrl_row, "stability": {"grade": "—"}}, bound,
-                                  ctrl))
+                row = {k: [v] for k, v in ctrl_row.items()}
+                lines.append(_row("Controller", row, bound, ctrl, False, reps))
             else:
-                lines.append(_row(n, results["variants"][n], bound, ctrl))
+                lines.append(_row(n, results["variants"][n], bound, ctrl, intervals, reps))
         lines.append("")
     return "\n".join(lines)
 

@@ -1,0 +1,162 @@
+"""Seed statistics and claim verdicts on hand-made numbers, and on the 3-seed thesis results."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kamma_jax import stats
+from kamma_jax.grid import tables_md
+
+ROOT = Path(__file__).resolve().parent.parent
+THESIS = ROOT / "results" / "thesis" / "results.json"
+REPS = 300
+
+
+def test_iqm_is_the_mean_of_the_middle_half():
+    # 1..8: drop 1, 2 and 7, 8; (3 + 4 + 5 + 6) / 4 = 4.5, whatever the order.
+    x = np.array([8, 3, 1, 6, 2, 7, 5, 4], float)
+    assert stats.iqm(x) == pytest.approx(4.5)
+    point, lo, hi = stats.iqm_interval(x, REPS)
+    assert point == pytest.approx(4.5) and 1 <= lo < 4.5 < hi <= 8
+    # An outlier seed moves the mean (17.0 / 8 + ...) but not the IQM.
+    assert stats.iqm(np.array([1, 2, 3, 4, 5, 6, 7, 800.0])) == pytest.approx(4.5)
+    # Three seeds trim nothing: the IQM is their mean; equal seeds leave no interval.
+    assert stats.iqm(np.array([0.3, 0.5, 1.0])) == pytest.approx(0.6)
+    assert stats.iqm_interval(np.full(3, 0.4), REPS) == pytest.approx((0.4, 0.4, 0.4))
+
+
+def test_probability_of_lower_error():
+    low, high = np.array([0.1, 0.2, 0.3]), np.array([0.4, 0.5, 0.6])
+    assert stats.probability_lower(low, high, REPS) == pytest.approx((1.0, 1.0, 1.0))
+    assert stats.probability_lower(high, low, REPS) == pytest.approx((0.0, 0.0, 0.0))
+    p, lo, hi = stats.probability_lower(low, low, REPS)
+    assert p == 0.5 and lo < 0.5 < hi
+    # Pairs of [1, 3] against [2, 4]: 1<2, 1<4, 3>2, 3<4: 3 of 4.
+    assert stats.probability_lower(np.array([1.0, 3]), np.array([2.0, 4]), REPS)[0] == 0.75
+    # A tie counts half: [1, 1] against [1, 2] gives (0.5 + 1 + 0.5 + 1) / 4.
+    assert stats.probability_lower(np.array([1.0, 1]), np.array([1.0, 2]), REPS)[0] == 0.75
+
+
+def test_intervals_are_reproducible_and_leave_numpy_alone():
+    np.random.seed(7)
+    before = np.random.get_state()[1].copy()
+    x = np.array([0.3, 0.6, 0.2, 0.9])
+    assert stats.iqm_interval(x, REPS) == stats.iqm_interval(x, REPS)
+    np.testing.assert_array_equal(np.random.get_state()[1], before)
+
+
+def test_collapse_rule_and_verdict_rule():
+    # Controller mean 0.3, threshold 1.5 x 0.3 = 0.45.
+    assert stats.collapse_threshold([0.2, 0.4]) == pytest.approx(0.45)
+    np.testing.assert_array_equal(stats.collapsed(np.array([0.44, 0.46, 0.9]), [0.2, 0.4]),
+                                  [False, True, True])
+    assert "1.5 x the Controller's mean ramp tracking error" in stats.COLLAPSE_RULE
+    assert stats.verdict(0.6, 0.9) == "reproduced"
+    assert stats.verdict(0.1, 0.4) == "contradicted"
+    assert stats.verdict(0.4, 0.6) == stats.verdict(0.5, 0.9) == "inconclusive"
+
+
+def test_off_centre_episodes():
+    results = {"commands": np.linspace(1.0, 2.0, 50)}
+    mask = stats.episode_mask(results, "off-centre")
+    # v_i = 1 + i / 49 is below 1.25 for i <= 12 and above 1.75 for i >= 37: 13 + 13.
+    assert mask.sum() == 26 and mask[:13].all() and not mask[13:37].any() and mask[37:].all()
+    with pytest.raises(ValueError, match="off-centre"):
+        stats.episode_mask(results, "centre")
+
+
+def made_up_results() -> dict:
+    """Two variants of two seeds over 4 commands; A tracks better only off-centre."""
+    commands = [1.0, 1.5, 1.5, 2.0]
+    a = [[0.1, 0.9, 0.9, 0.1], [0.2, 0.8, 0.8, 0.2]]
+    b = [[0.3, 0.1, 0.1, 0.3], [0.35, 0.15, 0.15, 0.35]]
+    row = lambda te: {"tracking_error": te, "smoothness": te, "steady_state_error": te}  # noqa: E731
+    return {"grid": "made-up", "seeds": [1, 2], "commands": commands,
+            "controller": {"tracking_error": [0.2, 0.2, 0.2, 0.2]},
+            "variants": {"a": row(a), "b": row(b)}}
+
+
+def test_claims_on_made_up_results():
+    res = made_up_results()
+    off = stats.judge(res, stats.Claim("a off-centre", "a", "b", "tracking_error",
+                                       episodes="off-centre"), REPS)
+    # Off-centre (1.0 and 2.0 only): a 0.1, 0.2 against b 0.3, 0.35.
+    np.testing.assert_allclose(off["a"], [0.1, 0.2])
+    assert off["p"] == 1.0 and off["verdict"] == "reproduced"
+    overall = stats.judge(res, stats.Claim("a overall", "a", "b", "tracking_error"), REPS)
+    # All episodes: a 0.5, 0.5 against b 0.2, 0.25.
+    assert overall["p"] == 0.0 and overall["verdict"] == "contradicted"
+    higher = stats.judge(res, stats.Claim("a higher", "a", "b", "tracking_error", "higher"), REPS)
+    assert higher["p"] == 1.0
+    # Threshold 1.5 x 0.2 = 0.3: both a seeds (0.5) have collapsed, neither b seed (0.2, 0.25).
+    col = stats.judge(res, stats.Claim("fewer collapses", "a", "b", "collapsed"), REPS)
+    np.testing.assert_array_equal(col["a"], [1, 1])
+    np.testing.assert_array_equal(col["b"], [0, 0])
+    assert col["p"] == 0.0
+
+
+@pytest.fixture(scope="module")
+def thesis() -> dict:
+    return json.loads(THESIS.read_text())
+
+
+# Per-seed mean ramp tracking errors in results/thesis/results.json (seeds 20, 21, 22) against
+# 1.5 x the Controller's 0.3665 = 0.550 m/s:
+#   ka-ddpg-1d 0.525 0.346 0.803 -> 1;  ka-ddpg-2d 0.715 1.500 0.803 -> 3;
+#   ka-ddpg-4d 0.482 0.714 0.714 -> 2;  kamma 0.357 0.714 0.803 -> 2;  kamma-il 0.714 0.349 0.366 -> 1;
+#   kamma-gv 0.714 0.351 0.715 -> 2;  kamma-bd 0.714 0.476 0.373 -> 1;
+#   kamma-gv-fifo 0.632 1.086 0.714 -> 3;  kamma-bd-fifo 0.632 0.416 0.714 -> 2.
+THESIS_COLLAPSED = {"ka-ddpg-1d": 1, "ka-ddpg-2d": 3, "ka-ddpg-4d": 2, "kamma": 2, "kamma-il": 1,
+                    "kamma-gv": 2, "kamma-bd": 1, "kamma-gv-fifo": 3, "kamma-bd-fifo": 2}
+
+
+def thesis_tables() -> dict[str, list[str]]:
+    return {"5.1": ["ka-ddpg-1d", "ka-ddpg-2d", "ka-ddpg-4d"], "5.2": ["kamma", "kamma-il", "controller"],
+            "5.3": ["kamma-gv", "kamma-bd", "kamma-gv-fifo", "kamma-bd-fifo"]}
+
+
+def cells(md: str, name: str) -> list[str]:
+    line = next(x for x in md.splitlines() if x.startswith(f"| {name} |"))
+    return [c.strip() for c in line.strip("|").split("|")]
+
+
+def test_thesis_tables_with_intervals(thesis):
+    md = tables_md(thesis, thesis_tables(), reps=REPS, intervals=True)
+    assert "3 seeds [20, 21, 22]" in md and stats.COLLAPSE_RULE in md and "(0.550 m/s)" in md
+    for name, n in THESIS_COLLAPSED.items():
+        row = cells(md, name)
+        assert len(row) == 12 and row[4] == f"{n}/3", name
+    # kamma: mean of its three seeds (0.357 + 0.714 + 0.803) / 3 = 0.625, median seed 0.714; with
+    # 3 seeds the percentile interval runs from the smallest to the largest seed.
+    kamma = cells(md, "kamma")
+    assert kamma[2] == "0.625 [0.357, 0.803]" and kamma[3] == "0.714"
+    assert cells(md, "Controller")[4] == "—"
+
+
+def test_thesis_tables_without_rliable(thesis, monkeypatch):
+    monkeypatch.setitem(sys.modules, "rliable", None)
+    assert not stats.have_rliable()
+    md = tables_md(thesis, thesis_tables())
+    assert "rliable is not installed" in md
+    assert cells(md, "kamma")[2] == "0.625" and cells(md, "ka-ddpg-2d")[4] == "3/3"
+
+
+def test_cli_writes_tables_and_orderings(tmp_path, monkeypatch):
+    shutil.copy(THESIS, tmp_path / "results.json")
+    monkeypatch.setattr(sys, "argv", ["stats", str(tmp_path), "--reps", "100"])
+    stats.main()
+    orderings = (tmp_path / "orderings.md").read_text()
+    assert "3 seeds per variant" in orderings and stats.VERDICT_RULE in orderings
+    names = [c.name for c in stats.THESIS_CLAIMS]
+    rows = [x for x in orderings.splitlines() if x.startswith("| ") and x.split("|")[1].strip() in names]
+    assert len(rows) == len(names)
+    assert all(any(v in r for v in ("reproduced", "contradicted", "inconclusive")) for r in rows)
+    # 2D against 1D: collapses 3/3 and 1/3 (see THESIS_COLLAPSED).
+    assert "| 3/3, 1/3 |" in next(r for r in rows if r.startswith("| 2D KA-DDPG beats 1D"))
+    assert "## Table 5.3" in (tmp_path / "tables.md").read_text()
