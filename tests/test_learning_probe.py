@@ -1,0 +1,113 @@
+"""The learners must solve a task whose optimum is known: the point-mass probe of envs/probe.py.
+
+DDPG and KAMMA train side by side in one compiled program (the SPEC §5 core as configured by
+default: gamma 0.999, sigmoid actor, the default learning rates, tau and noise; small networks,
+batches and env counts) and must end within TOL of the deadbeat torque T* = v_cmd - 0.2 v on a
+grid of states where the expert is at least 0.5 N m off. A third agent in the same program has
+its critic target's reward term negated, y = -r + gamma Q' (the critic then learns minus the
+return): trained the same way it must fail the same check, so the check can catch a regression.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from envs.probe import ProbeEnv
+from kamma_jax import config as C
+from kamma_jax.trainer import AgentSpec, Trainer, stack_specs
+
+PROBE = {
+    "agent": {"hidden": [64, 64], "batch_size": 128, "replay_capacity": 20_000,
+              "learning_starts": 256, "updates_per_step": 4},
+    # One torque for all four wheels, so the optimum is one action (in 4D any split of the mean
+    # torque is optimal). It puts the slot mask on the path: with the critic evaluated on the
+    # actor's unmasked slots (the core before 69caca4) both agents ended 1.6 and 2.4 N m off.
+    "task": {"action_dim": 1},
+    "schedule": {"decay_steps": 4000},  # the expert hands over within the first 250 iterations
+    "train": {"num_envs": 16},
+}
+ITERATIONS, CHUNK = 2000, 500
+TOL = 0.3
+"""Largest allowed |mean wheel torque - T*| over the grid, N m (a tenth of the torque range)."""
+AGENTS = ("ddpg", "kamma", "ddpg, critic target -r + gamma Q'")
+
+# States like the probe's resets (a_v = 0): v_cmd in [1, 2], v in [0, 2.5] m/s.
+V_CMD, V = (g.ravel() for g in np.meshgrid(np.linspace(1.0, 2.0, 5), np.linspace(0.0, 2.5, 6)))
+# By hand from the probe's defaults: a = 1 - 8 x 0.1 = 0.2, b = 10 x 0.1 = 1, T* = (v_cmd - a v) / b;
+# the expert is e_v / (2 b) clipped at 0, with e_v = v_cmd - v.
+T_STAR = V_CMD - 0.2 * V
+T_EXPERT = np.maximum(0.0, (V_CMD - V) / 2)
+GRID_OBS = jnp.asarray(np.stack([V_CMD, 0 * V, V_CMD - V, 0 * V, 0 * V, 0 * V], -1), jnp.float32)
+
+
+def spec(algo: str) -> AgentSpec:
+    cfg = C.from_dict({**PROBE, "agent": {**PROBE["agent"], "algo": algo}})
+    return AgentSpec.from_config(cfg, cfg.train.seed)
+
+
+def mean_torques(env: ProbeEnv, trainer: Trainer, policies, specs) -> np.ndarray:
+    """(agents, grid) mean wheel torque of each agent's deterministic policy."""
+    def one(policy, s):
+        act = jax.vmap(lambda o: trainer.deterministic_action(policy, s, o))(GRID_OBS)
+        return env.torques(act).mean(-1)
+    return np.asarray(jax.vmap(one)(policies, specs))
+
+
+@pytest.fixture(scope="module")
+def learned() -> tuple[np.ndarray, np.ndarray]:
+    """Grid torques (agents, grid) of the AGENTS before and after training."""
+    env = ProbeEnv()
+    trainer = Trainer(env, C.from_dict(PROBE))
+    flipped = spec("ddpg")
+    flipped = flipped.replace(core=flipped.core.replace(reward_scale=-flipped.core.reward_scale))
+    specs = stack_specs([spec("ddpg"), spec("kamma"), flipped])
+    state = trainer.init(specs)
+    before = mean_torques(env, trainer, state.agent.policy_params, specs)
+    for _ in range(ITERATIONS // CHUNK):
+        state, _ = trainer.run_chunk(state, specs, CHUNK)
+    return before, mean_torques(env, trainer, state.agent.policy_params, specs)
+
+
+def worst_error(torques: np.ndarray) -> np.ndarray:
+    return np.abs(torques - T_STAR).max(axis=-1)
+
+
+def test_probe_optimum_and_expert_by_hand():
+    env = ProbeEnv()
+    state = env.reset_to(jax.random.PRNGKey(0), jnp.array([1.5, 0.0]))
+    v0 = float(state.info["speed"])
+    # T* = 1.5 - 0.2 v0 on every wheel lands exactly on the command: reward 0.
+    t = 1.5 - 0.2 * v0
+    nxt = env.step(state, jnp.full(4, 2 * t / 3 - 1))
+    assert float(nxt.info["speed"]) == pytest.approx(1.5, abs=1e-5)
+    assert float(nxt.reward) == pytest.approx(0.0, abs=1e-9)
+    np.testing.assert_allclose(nxt.obs, [1.5, 0, 0, 0, (1.5 - v0) / 0.1, 0], atol=1e-4)
+    # The expert alone settles at v = 0.5 v_cmd / (1.5 - a) = 1.5 / 2.6 (v' = 0.2 v + (1.5 - v) / 2).
+    for _ in range(30):
+        state = env.step(state, env.expert_action(state.obs))
+    assert float(state.info["speed"]) == pytest.approx(1.5 / 2.6, abs=1e-4)
+    assert float(state.info["truncation"]) == 1.0 and float(state.done) == 1.0
+
+
+def test_the_tolerance_is_meaningful(learned):
+    # The expert fails it at every grid state, and every untrained actor somewhere.
+    assert np.abs(T_EXPERT - T_STAR).min() >= 0.5 > TOL
+    env = ProbeEnv()
+    expert = np.asarray(env.torques(jax.vmap(env.expert_action)(GRID_OBS))).mean(-1)
+    np.testing.assert_allclose(expert, T_EXPERT, atol=1e-5)
+    before, _ = learned
+    assert (worst_error(before) > TOL).all()
+
+
+def test_ddpg_and_kamma_learn_the_deadbeat_torque(learned):
+    _, after = learned
+    errors = worst_error(after[:2])
+    assert (errors < TOL).all(), dict(zip(AGENTS, errors.round(3), strict=False))
+
+
+def test_a_flipped_critic_target_fails_the_check(learned):
+    _, after = learned
+    assert worst_error(after[2]) > TOL
