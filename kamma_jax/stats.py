@@ -119,7 +119,6 @@ class SeedStats:
 
     mean: float
     std: float
-    per_seed: np.ndarray
     iqm: float
     iqm_ci: tuple[float, float] | None
     median_seed: float
@@ -133,7 +132,7 @@ def seed_stats(row: dict[str, Any], controller_te: Any, intervals: bool, reps: i
     te = np.asarray(row["tracking_error"], float)
     per_seed = seed_means(te)
     ci = iqm_interval(per_seed, reps)[1:] if intervals else None
-    return SeedStats(float(te.mean()), float(te.std()), per_seed, iqm(per_seed), ci,
+    return SeedStats(float(te.mean()), float(te.std()), iqm(per_seed), ci,
                      float(np.median(per_seed)), int(collapsed(per_seed, controller_te).sum()),
                      len(per_seed), float(np.median(seed_means(row["steady_state_error"]))))
 
