@@ -46,7 +46,8 @@ class ProbeParams:
     """c: speed-proportional deceleration, 1/s."""
     torque_min: float = 0.0
     torque_max: float = 3.0
-    w: float = 1.0
+    w: float = 5.0
+    """Tracking weight: per-step rewards lie in [-20, 0], about the robot's range under SPEC §3."""
     v0_max: float = 2.5
     """Episodes start at a speed drawn from U(0, v0_max)."""
     episode_steps: int = 10

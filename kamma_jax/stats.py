@@ -208,18 +208,28 @@ def _scores(x: np.ndarray, metric: str) -> str:
     return ", ".join(f"{v:.3g}" for v in x)
 
 
+def seeds_line(results: dict[str, Any]) -> str:
+    """'3 seeds per variant [20, 21, 22]', or each variant's count where grid entries differ."""
+    counts = {n: len(r["tracking_error"]) for n, r in results["variants"].items()}
+    if set(counts.values()) == {len(results["seeds"])}:
+        return f"{len(results['seeds'])} seeds per variant {results['seeds']}"
+    return "seeds per variant: " + ", ".join(f"{n} {k}" for n, k in counts.items())
+
+
 def orderings_md(results: dict[str, Any], claims: tuple[Claim, ...] = THESIS_CLAIMS,
                  reps: int = REPS) -> str:
     """The claims judged on a grid's results, with every rule written out."""
-    seeds = results["seeds"]
     ctrl = results["controller"]["tracking_error"]
     lines = [
-        f"# Thesis orderings on the {results['grid']} grid: {len(seeds)} seeds per variant {seeds}",
+        f"# Thesis orderings on the {results['grid']} grid: {seeds_line(results)}",
+        "",
+        "From results.json beside this file (`python -m kamma_jax.stats DIR`); which code and "
+        "device produced it is recorded with the run.",
         "",
         f"Each claim 'A beats B' is judged on per-seed scores. {VERDICT_RULE}. The interval is a "
         f"percentile bootstrap ({reps} resamples, seeds of A and B resampled independently; "
-        f"rliable's `probability_of_improvement` and `get_interval_estimates`). With "
-        f"{len(seeds)} seeds per side P is a fraction of only {len(seeds) ** 2} seed pairs and the "
+        f"rliable's `probability_of_improvement` and `get_interval_estimates`). With n_A and n_B "
+        "seeds P is a fraction of only n_A x n_B seed pairs, and with a handful of seeds the "
         "bootstrap understates the uncertainty: read 'reproduced' as 'every seed comparison "
         "agrees', not as significance.",
         "",

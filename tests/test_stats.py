@@ -101,6 +101,13 @@ def test_claims_on_made_up_results():
     assert col["p"] == 0.0
 
 
+def test_seed_counts_in_headers():
+    res = made_up_results()
+    assert stats.seeds_line(res) == "2 seeds per variant [1, 2]"
+    res["variants"]["b"]["tracking_error"] = res["variants"]["b"]["tracking_error"] * 2  # 4 seeds
+    assert stats.seeds_line(res) == "seeds per variant: a 2, b 4"
+
+
 @pytest.fixture(scope="module")
 def thesis() -> dict:
     return json.loads(THESIS.read_text())
@@ -128,7 +135,7 @@ def cells(md: str, name: str) -> list[str]:
 
 def test_thesis_tables_with_intervals(thesis):
     md = tables_md(thesis, thesis_tables(), reps=REPS, intervals=True)
-    assert "3 seeds [20, 21, 22]" in md and stats.COLLAPSE_RULE in md and "(0.550 m/s)" in md
+    assert "3 seeds per variant [20, 21, 22]" in md and stats.COLLAPSE_RULE in md and "(0.550 m/s)" in md
     for name, n in THESIS_COLLAPSED.items():
         row = cells(md, name)
         assert len(row) == 12 and row[4] == f"{n}/3", name
