@@ -47,7 +47,8 @@ class ProbeParams:
     torque_min: float = 0.0
     torque_max: float = 3.0
     w: float = 5.0
-    """Tracking weight: per-step rewards lie in [-20, 0], about the robot's range under SPEC §3."""
+    """Tracking weight: standing still at a 2 m/s command costs 20 a step, the size of the robot's
+    per-step rewards (-10 to -20 in results/thesis), so each core meets rewards of its usual scale."""
     v0_max: float = 2.5
     """Episodes start at a speed drawn from U(0, v0_max)."""
     episode_steps: int = 10
