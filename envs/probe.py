@@ -8,8 +8,8 @@ A leaky point mass driven by the mean of four wheel torques T_i in [T_min, T_max
 Why the one-step deadbeat torque T*(s) = (v_cmd - a v) / b is optimal for every discount:
 every reward is <= 0, and T* earns r = 0 now and puts v' = v_cmd, from where T* earns 0 again.
 So V*(s) = 0 wherever T* is admissible, Q*(s, T) = -w (v_cmd - a v - b T)^2, and T* is the
-unique maximiser, whatever gamma. T* is admissible in every reachable state: speeds start in
-[0, v0_max] and no torque sequence takes them out of [0, V] with V = max(v0_max, b T_max / (1 - a))
+unique maximising mean torque, whatever gamma. T* is admissible in every reachable state: speeds
+start in [0, v0_max] and no torques take them out of [0, V] with V = max(v0_max, b T_max / (1 - a))
 (3.75 m/s with the defaults); over v in [0, V] and v_cmd in [v_low, v_high] = [1, 2] the defaults
 (a = 0.2, b = 1 m/s per N m) give T* = v_cmd - 0.2 v in [0.25, 2] N m, inside [0, 3].
 
