@@ -83,7 +83,7 @@ def test_one_update_lowers_critic_loss_on_a_fixed_batch():
     from kamma_jax.ddpg import CoreParams
 
     cfg = AgentConfig(hidden=(32, 32), batch_size=64, replay_capacity=64, learning_starts=64,
-                      critic_lr=1e-3, gamma=0.99, tau=0.01)
+                      critic_lr=1e-3, gamma=0.99, tau=0.01, reward_scale=1.0)
     ddpg = DDPG(cfg, 6, 4)
     agent = ddpg.init(jax.random.PRNGKey(0))
     k = jax.random.split(jax.random.PRNGKey(1), 5)
