@@ -84,6 +84,21 @@ def with_algo(cfg: C.ExperimentConfig, algo: str) -> C.ExperimentConfig:
 
 
 @pytest.fixture(scope="session")
+def tiny_mixed_run(tmp_path_factory) -> Path:
+    """A finished tiny run of a 4D and a 1D learner (one seed each, one compiled program) with
+    10-step episodes, so that evaluating it is quick."""
+    from kamma_jax import runner
+    from kamma_jax.rundir import Variant
+
+    cfg = C.from_dict({**TINY, "robot": {"episode_steps": 10}})
+    variants = [Variant(f"d{d}", dataclasses.replace(cfg, task=dataclasses.replace(
+        cfg.task, action_dim=d)), (0,)) for d in (4, 1)]
+    out = tmp_path_factory.mktemp("mixed") / "run"
+    runner.train(variants, out, progress=False)
+    return out
+
+
+@pytest.fixture(scope="session")
 def tiny_grid(tmp_path_factory) -> Path:
     """The tiny grid (kamma + kamma-il, one seed, evaluated) run through its command line."""
     out = tmp_path_factory.mktemp("grid")

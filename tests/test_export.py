@@ -1,0 +1,59 @@
+"""Exported policies (ONNX graph, numpy function) act exactly as the loaded JAX policy."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kamma_jax import export, policy
+from kamma_jax.errors import run_command
+from kamma_jax.numpy_policy import load as load_numpy
+
+LEARNERS = ("d4", "d1")
+
+
+@pytest.fixture(scope="module")
+def run_dir(tiny_mixed_run) -> Path:
+    return tiny_mixed_run
+
+
+@pytest.fixture(scope="module")
+def observations() -> np.ndarray:
+    """Observations of the trained task (yaw command 0: its normalising std sits at the 1e-3
+    floor), around the operating range and far outside it (saturated torques)."""
+    rng = np.random.default_rng(0)
+    obs = rng.normal(0.0, 1.0, (64, 6)) * [0.5, 0, 0.5, 0.2, 2.0, 1.0] + [1.5, 0, 0.5, 0, 0, 0]
+    return np.vstack([obs, 10.0 * rng.normal(size=(8, 6)) * [1, 0, 1, 1, 1, 1]]).astype(np.float32)
+
+
+@pytest.mark.parametrize("agent", LEARNERS)
+def test_numpy_and_onnx_policies_equal_the_jax_policy(run_dir, tmp_path, observations, agent):
+    label = f"{agent}/seed0"
+    expected = policy.load(run_dir, agent=label).act(observations)
+    files = export.export(run_dir, tmp_path, agent=label)
+    act = load_numpy(tmp_path / "policy.npz")
+    np.testing.assert_allclose(act(observations), expected, atol=1e-5)
+    np.testing.assert_allclose(act(observations[3]), expected[3], atol=1e-5)
+    if agent == "d1":  # one slot drives all four wheels
+        np.testing.assert_array_equal(expected, expected[:, :1].repeat(4, axis=1))
+    assert expected.min() >= 0.0 and expected.max() <= 3.0
+    info = json.loads((tmp_path / "policy.json").read_text())
+    assert info["control_hz"] == 10 and info["agent"] == label
+    assert [f["name"] for f in info["observation"]] == ["v_cmd", "omega_cmd", "e_v", "e_omega",
+                                                         "a_v", "a_omega"]
+
+    ort = pytest.importorskip("onnxruntime")
+    assert tmp_path / "policy.onnx" in files
+    session = ort.InferenceSession(str(tmp_path / "policy.onnx"))
+    np.testing.assert_allclose(session.run(None, {"obs": observations})[0], expected, atol=1e-5)
+    np.testing.assert_allclose(session.run(None, {"obs": observations[3]})[0], expected[3],
+                               atol=1e-5)
+
+
+def test_export_command_names_a_missing_agent(run_dir, tmp_path, capsys):
+    assert run_command(lambda: export.main([str(run_dir), "--out", str(tmp_path),
+                                            "--agent", "nobody"])) == 2
+    assert "d4/seed0, d1/seed0" in capsys.readouterr().err
