@@ -1,6 +1,8 @@
 """The evaluation protocol of SPEC §7, jitted over all seeds and all 50 ramp commands at once.
 
     python -m kamma_jax.evaluate RUN_DIR      # writes RUN_DIR/eval.json
+    python -m kamma_jax.evaluate RUN_DIR --set robot.mass=30 | --suite robustness
+                                              # shifted physics: see kamma_jax.robustness
 """
 
 from __future__ import annotations
@@ -27,9 +29,9 @@ STEADY_SECONDS = 3.0
 RISE_FRACTION = 0.05
 
 
-def ramp_commands() -> np.ndarray:
-    """The 50 evaluation speeds."""
-    return np.linspace(*RAMP)
+def ramp_commands(ramp: tuple[float, float, int] = RAMP) -> np.ndarray:
+    """The evaluation speeds: linspace(low, high, n) of `ramp` (default SPEC §7's 50)."""
+    return np.linspace(*ramp)
 
 
 def rollout(env: Any, policy: Callable[[jax.Array], jax.Array], commands: jax.Array,
@@ -160,7 +162,15 @@ def main(argv: list[str] | None = None) -> int:
                         description="Evaluate a run directory's latest checkpoint on the SPEC §7 "
                                     "ramp and write RUN_DIR/eval.json.")
     ap.add_argument("run_dir")
+    shift = ap.add_mutually_exclusive_group()
+    shift.add_argument("--set", action="append", default=[], metavar="GROUP.FIELD=VALUE",
+                       help="evaluate under a shift instead (robot.*, task.*, randomization.*, "
+                            "ramp=[LOW,HIGH]); writes RUN_DIR/eval_shift_NAME.json")
+    shift.add_argument("--suite", choices=["robustness"],
+                       help="evaluate every shift of the suite; writes robustness.json and .md")
     args = ap.parse_args(argv)
+    if args.set or args.suite:
+        return _shifted(args)
     run = load_run(args.run_dir)
     print(f"evaluating {len(run.labels)} agent(s) on the SPEC §7 ramp (50 commands from rest)…",
           file=sys.stderr)
@@ -171,6 +181,23 @@ def main(argv: list[str] | None = None) -> int:
           f"{s['tracking_error']['std']:.4f} m/s (controller {ctrl.mean():.4f}, full-torque bound "
           f"{np.mean(res['full_torque_bound']):.4f}); smoothness {s['smoothness']['mean']:.3f}; "
           f"stability {res['stability']['grade']}; wrote eval.json")
+    return 0
+
+
+def _shifted(args: Any) -> int:
+    """`--set` / `--suite`: the evaluation under shifted physics (kamma_jax.robustness)."""
+    from kamma_jax import robustness  # it imports this module
+
+    settings = tuple(robustness.parse_setting(s) for s in args.set)
+    run = load_run(args.run_dir)
+    if args.suite:
+        rows = robustness.run_suite(run, args.run_dir, args.suite)
+        print(robustness.table(rows) + f"wrote {args.suite}.json, {args.suite}.md and "
+              f"{len(rows)} eval_shift_*.json to {args.run_dir}")
+        return 0
+    res = robustness.evaluate_shift(run, args.run_dir,
+                                    robustness.Shift(robustness.shift_name(settings), settings))
+    print(robustness.table([res]) + f"wrote eval_shift_{res['shift']}.json")
     return 0
 
 
