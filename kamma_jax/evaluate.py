@@ -135,6 +135,7 @@ def evaluate_run(run_dir: str | Path, run: LoadedRun | None = None) -> dict[str,
     refs = reference_rows(env, steps)
     n = len(run.labels)
     out: dict[str, Any] = {"commands": ramp_commands(), "run": run.cfg.name,
+                           "iterations": run.iterations,
                            "labels": run.labels, "seeds": [int(s) for s in np.asarray(specs.seed)]}
     for key in METRICS:
         out[key] = rows[key]

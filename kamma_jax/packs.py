@@ -114,6 +114,8 @@ class LoadedRun:
     labels: list[str]
     policy_params: Any
     history: list[dict[str, np.ndarray]]
+    iterations: int
+    """Training iterations behind these policies."""
 
 
 def load_run(run_dir: str | Path) -> LoadedRun:
@@ -127,4 +129,5 @@ def load_run(run_dir: str | Path) -> LoadedRun:
     mngr = checkpointing.manager(run.checkpoints, pack.cfg.train.keep_checkpoints)
     state = checkpointing.restore(mngr, step, pack.trainer.init(pack.specs))
     return LoadedRun(pack.cfg, pack.env, pack.trainer, pack.specs, pack.labels,
-                     state.agent.policy_params, history(run.metrics, len(pack.labels)))
+                     state.agent.policy_params, history(run.metrics, len(pack.labels)),
+                     step * pack.cfg.chunk_iterations)

@@ -35,7 +35,7 @@ from kamma_jax import policy as policy_lib  # noqa: E402
 from kamma_jax.errors import ArgumentParser, UserError, one_line, run_command  # noqa: E402
 
 VIDEO_SIZE = (480, 640)
-VIDEO_FPS = 30
+VIDEO_FPS = 20
 
 
 def episodes(pi: policy_lib.Policy, v_cmd: float) -> dict[str, dict[str, np.ndarray]]:

@@ -9,6 +9,7 @@ import shutil
 import signal
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 import jax
@@ -123,7 +124,7 @@ def _finished(run: RunDir, variants: list[Variant]) -> dict[str, Any] | None:
     return summary
 
 
-def train(variants: list[Variant], run_dir: Any, resume: bool = False, overwrite: bool = False,
+def train(variants: list[Variant], run_dir: str | Path, resume: bool = False, overwrite: bool = False,
           progress: bool = True, resume_command: str | None = None) -> dict[str, Any]:
     """Train (or continue) the pack in `run_dir`; returns the summary written to summary.json.
 
@@ -209,12 +210,17 @@ def _train(variants: list[Variant], run: RunDir, resume: bool, overwrite: bool, 
     summary = _summary(run, pack, train_s, compile_s, sessions, t_session, mesh is not None)
     for warning in summary["warnings"]:
         say(f"warning: {warning}")
-    if cfg.train.evaluate:
+    earlier = read_json(run.eval)
+    if cfg.train.evaluate and start == n_chunks and earlier and (
+            earlier.get("iterations") == cfg.total_iterations):
+        summary["eval"] = earlier["summary"]  # stopped after evaluating the same final state
+    elif cfg.train.evaluate:
         stop.phase = "while evaluating"
         say(f"evaluating {agents} agent(s) on the SPEC §7 ramp (50 commands from rest)…")
         t0 = time.perf_counter()
         finished = LoadedRun(cfg, pack.env, pack.trainer, pack.specs, pack.labels,
-                             state.agent.policy_params, history(run.metrics, agents))
+                             state.agent.policy_params, history(run.metrics, agents),
+                             cfg.total_iterations)
         summary["eval"] = evaluate_run(run.root, finished)["summary"]
         say(f"evaluated in {time.perf_counter() - t0:.1f} s")
     write_json(run.summary, summary)  # last: its presence marks the run finished

@@ -104,12 +104,16 @@ def test_grid_rerun_reuses_finished_runs_and_finishes_an_interrupted_one(tiny_gr
     finished = {p: p.stat().st_mtime_ns for p in run.rglob("*") if p.is_file()}
     assert grid.main(["tiny", "--out", str(out), "--no-progress"]) == 0
     assert {p: p.stat().st_mtime_ns for p in run.rglob("*") if p.is_file()} == finished
-    # As if stopped while evaluating: the final checkpoint is there, eval and summary are not.
-    (run / "eval.json").unlink()
+    # As if stopped while writing the policy: the final checkpoint and eval.json are there.
+    eval_mtime = (run / "eval.json").stat().st_mtime_ns
+    shutil.rmtree(run / "policy")
     (run / "summary.json").unlink()
     assert grid.main(["tiny", "--out", str(out), "--no-progress"]) == 0
-    assert (run / "eval.json").read_bytes() == before and (run / "summary.json").is_file()
-    assert "compiling the training program" not in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "compiling" not in err and "evaluating" not in err  # nothing trained or evaluated again
+    assert (run / "eval.json").stat().st_mtime_ns == eval_mtime and (run / "summary.json").is_file()
+    assert (run / "eval.json").read_bytes() == before
+    assert policy.load(run, agent=1).act([1.5, 0.0, 1.5, 0.0, 0.0, 0.0]).shape == (4,)
     code = run_command(lambda: grid.main(["tiny", "--out", str(out), "--episodes", "4"]))
     assert code == 2
     assert capsys.readouterr().err == (f"error: resume {run}: train.episodes 4 is shorter than "
