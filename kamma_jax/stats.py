@@ -15,12 +15,15 @@ import argparse
 import contextlib
 import importlib.util
 import json
+import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from kamma_jax import errors
 
 COLLAPSE_FACTOR = 1.5
 COLLAPSE_RULE = (f"a seed has collapsed when its mean ramp tracking error exceeds {COLLAPSE_FACTOR:g} x "
@@ -264,22 +267,27 @@ def _tables_of(results: dict[str, Any]) -> dict[str, list[str]]:
     return load_grid(results["grid"], only=list(results["variants"])).tables
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+def main() -> int:
+    ap = errors.ArgumentParser(description=__doc__,
+                               formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("results_dir", help="directory holding a grid's results.json")
     ap.add_argument("--reps", type=int, default=REPS, help="bootstrap replications")
     args = ap.parse_args()
+    if args.reps <= 0:
+        raise errors.UserError(f"--reps must be positive, got {args.reps}")
     if not have_rliable():
-        raise SystemExit("error: intervals need rliable (pip install rliable)")
+        raise errors.UserError("intervals need rliable: pip install -e . (it is a dependency)")
     from kamma_jax.grid import tables_md
 
     out = Path(args.results_dir)
+    if not (out / "results.json").is_file():
+        raise errors.UserError(f"{out} holds no results.json; pass the --out directory of a grid run")
     results = json.loads((out / "results.json").read_text())
     (out / "tables.md").write_text(tables_md(results, _tables_of(results), reps=args.reps))
     (out / "orderings.md").write_text(orderings_md(results, reps=args.reps))
     print((out / "orderings.md").read_text())
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(errors.run_command(main))

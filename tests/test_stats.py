@@ -167,3 +167,11 @@ def test_cli_writes_tables_and_orderings(tmp_path, monkeypatch):
     # 2D against 1D: collapses 3/3 and 1/3 (see THESIS_COLLAPSED).
     assert "| 3/3, 1/3 |" in next(r for r in rows if r.startswith("| 2D KA-DDPG beats 1D"))
     assert "## Table 5.3" in (tmp_path / "tables.md").read_text()
+
+
+def test_cli_names_a_folder_without_results(tmp_path, monkeypatch):
+    from kamma_jax.errors import UserError
+
+    monkeypatch.setattr(sys, "argv", ["stats", str(tmp_path / "none")])
+    with pytest.raises(UserError, match="holds no results.json"):
+        stats.main()
