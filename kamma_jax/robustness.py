@@ -134,7 +134,7 @@ def evaluate_shift(run: LoadedRun, run_dir: str | Path, shift: Shift) -> dict[st
     policy_err = rows["tracking_error"][:n]
     ctrl_err = float(rows["tracking_error"][n].mean())
     out = {"shift": shift.name, "settings": dict(shift.settings), "run": run.cfg.name,
-           "labels": run.labels, "commands": np.asarray(cmds),
+           "iterations": run.iterations, "labels": run.labels, "commands": np.asarray(cmds),
            "policy": {k: v[:n] for k, v in rows.items()},
            "controller": {k: v[n] for k, v in rows.items()},
            "summary": {"policy_tracking_error": float(policy_err.mean()),
