@@ -101,6 +101,11 @@ def metadata(pi: policy.Policy, run_dir: Path, files: list[str]) -> dict[str, An
         "observation_notes": "e_v = v_cmd - v, e_omega = omega_cmd - omega; a_v, a_omega are "
                              "the changes of v and omega over the last control step divided by "
                              "its length (0 at the first step)",
+        "trained_commands": {"v_cmd": [pi.cfg.task.v_cmd_low, pi.cfg.task.v_cmd_high],
+                             "omega_cmd": pi.cfg.task.omega_cmd,
+                             "note": "outside them the policy extrapolates; an observation "
+                                     "that was constant in training (omega_cmd) is divided by "
+                                     "the normaliser's floor std 1e-3"},
         "output": {"name": "torques", "wheels": list(WHEELS), "unit": "N*m",
                    "range": [robot.torque_min, robot.torque_max]},
         "control_hz": robot.control_hz, "files": files,
