@@ -89,8 +89,9 @@ def test_cli_rejects_bad_values_before_compiling():
 
 
 def test_every_config_file_loads_and_round_trips(tmp_path):
-    files = sorted((ROOT / "configs").glob("*.yaml"))
-    assert len(files) >= 9
+    files = sorted((ROOT / "configs").glob("**/*.yaml"))
+    files = [f for f in files if f.parent.name != "grids"]
+    assert len(files) >= 9 + 10 + 6
     for f in files:
         cfg = C.load(f)
         C.save(cfg, tmp_path / "x.yaml")
@@ -110,3 +111,46 @@ def test_total_iterations_round_to_whole_chunks():
     assert cfg.total_iterations == 2000 and cfg.chunk_iterations == 100
     small = C.from_dict({"train": {"num_envs": 4, "episodes": 2, "chunk_iterations": 100}})
     assert small.total_iterations == 50 and small.chunk_iterations == 50
+
+
+THESIS_AGENT = {"core": "ddpg", "critic_heads": 1, "hidden": (512, 512, 128), "actor_lr": 3e-4,
+                "critic_lr": 1e-3, "batch_size": 512, "noise_std": 0.1, "tau": 0.01,
+                "gamma": 0.999, "critic_layernorm": False, "obs_norm": False,
+                "reward_scale": 1.0, "q_bound": False, "actor_preact_penalty": 0.0}
+"""SPEC §5 / thesis Table 4.2, the thesis preset's agent."""
+
+
+def test_thesis_preset_is_spec_section_5_and_differs_from_the_default_only_in_the_core():
+    for f in sorted((ROOT / "configs" / "thesis").glob("*.yaml")):
+        thesis, default = C.load(f), C.load(ROOT / "configs" / f.name)
+        assert {k: getattr(thesis.agent, k) for k in THESIS_AGENT} == THESIS_AGENT, f.name
+        assert (thesis.task, thesis.curriculum, thesis.schedule, thesis.name) == (
+            default.task, default.curriculum, default.schedule, default.name)
+        assert thesis.agent.algo == default.agent.algo
+        assert thesis.agent.replay_capacity == default.agent.replay_capacity
+    assert C.ExperimentConfig().agent.core == "td3"
+
+
+def test_dr_presets_cover_the_robustness_suite():
+    for f in sorted((ROOT / "configs" / "dr").glob("*.yaml")):
+        r = C.load(f).randomization
+        assert r.enabled
+        lo_hi = {"mass_scale": (0.8, 1.2), "friction_scale": (0.7 / 0.85, 1.0 / 0.85),
+                 "damping_scale": (0.5, 2.0), "torque_gain": (0.9, 0.9)}
+        for name, (lo, hi) in lo_hi.items():
+            rng = getattr(r, name)
+            assert rng[0] <= lo and rng[1] >= hi, (f.name, name)
+
+
+def test_grid_entries_carry_their_own_overrides_and_seed_counts():
+    from kamma_jax.grid import load_grid, packs
+
+    g = load_grid("diagnosis", only=["thesis", "robust", "default"])
+    assert g.seeds_of("thesis") == (20, 21, 22, 23, 24)
+    assert g.seeds_of("default") == tuple(range(20, 30))
+    robust = g.variants["robust"].agent
+    assert (robust.core, robust.gamma, robust.reward_scale, robust.critics) == ("td3", 0.99, 0.1, 2)
+    assert g.variants["thesis"].agent.gamma == 0.999 and g.variants["thesis"].agent.critics == 2
+    assert packs(g, None) == [["thesis", "robust", "default"]]
+    # A pack is filled up to max_agents agents: 5 + 5 fit in 12, the 10-seed variant does not.
+    assert packs(g, 12) == [["thesis", "robust"], ["default"]]

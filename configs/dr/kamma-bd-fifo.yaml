@@ -1,0 +1,18 @@
+# KAMMA 4D, BD curriculum, replay 10000 on the project default core, trained under domain randomisation
+# (ranges cover the robustness suite of kamma_jax/robustness.py: mass +/-20 %, friction 0.7-1.0,
+# damping x0.5-x2, torque gain 0.9, observation noise, one step of latency).
+name: kamma-bd-fifo-dr
+description: KAMMA 4D, BD curriculum, replay 10000, domain randomisation
+task: {action_dim: 4}
+agent: {algo: kamma, replay_capacity: 10000}
+curriculum: {kind: bd}
+randomization:
+  enabled: true
+  mass_scale: [0.75, 1.25]
+  friction_scale: [0.75, 1.25]
+  damping_scale: [0.4, 2.2]
+  inertia_scale: [0.8, 1.2]
+  torque_gain: [0.85, 1.1]
+  noise_v: [0.0, 0.06]
+  noise_omega: [0.0, 0.06]
+  latency_prob: 0.25
