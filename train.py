@@ -129,7 +129,10 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     try:
-        sys.exit(main())
+        code = main()
     except KeyboardInterrupt:  # Ctrl-C while JAX and MuJoCo are still being imported
         print("interrupted before the run started", file=sys.stderr)
         sys.exit(130)
+    from kamma_jax.errors import finish
+
+    finish(code)

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import sys
 from collections.abc import Callable, Iterator
+from typing import NoReturn
 
 EXIT_DIVERGED = 1
 EXIT_USER_ERROR = 2
@@ -57,3 +59,15 @@ def run_command(main: Callable[[], int]) -> int:
     except KeyboardInterrupt as stop:
         print(str(stop) or "interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+
+
+def finish(code: int) -> NoReturn:
+    """End a command's process with `code`. A failed command leaves at once, after flushing its
+    output, so threads of orbax / TensorStore still winding down after a failed checkpoint read
+    cannot print an 'Event loop is closed' traceback after the one-line error (seen in CI);
+    a command that succeeded exits normally."""
+    if code:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(0)

@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs import episode_from_rest, full_torque_bound
-from kamma_jax.errors import ArgumentParser, run_command
+from kamma_jax.errors import ArgumentParser, finish, run_command
 from kamma_jax.packs import LoadedRun, load_run
 from kamma_jax.rundir import RunDir, write_json
 
@@ -203,4 +203,4 @@ def _shifted(args: Any) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(run_command(main))
+    finish(run_command(main))

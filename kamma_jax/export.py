@@ -25,7 +25,7 @@ import numpy as np
 
 from envs import OBS_FIELDS
 from kamma_jax import normalization, policy
-from kamma_jax.errors import ArgumentParser, UserError, run_command
+from kamma_jax.errors import ArgumentParser, UserError, finish, run_command
 from kamma_jax.trainer import WHEELS
 
 OPSET = 17
@@ -152,4 +152,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(run_command(main))
+    finish(run_command(main))

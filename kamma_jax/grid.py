@@ -25,6 +25,7 @@ from kamma_jax.errors import (
     EXIT_DIVERGED,
     ArgumentParser,
     UserError,
+    finish,
     reading_input,
     run_command,
 )
@@ -302,4 +303,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(run_command(main))
+    finish(run_command(main))

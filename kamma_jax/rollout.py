@@ -32,7 +32,7 @@ import numpy as np  # noqa: E402
 from envs import episode_from_rest  # noqa: E402
 from envs.model import WHEEL_NAMES, mjcf  # noqa: E402
 from kamma_jax import policy as policy_lib  # noqa: E402
-from kamma_jax.errors import ArgumentParser, UserError, one_line, run_command  # noqa: E402
+from kamma_jax.errors import ArgumentParser, UserError, finish, one_line, run_command  # noqa: E402
 
 VIDEO_SIZE = (480, 640)
 VIDEO_FPS = 20
@@ -210,4 +210,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(run_command(main))
+    finish(run_command(main))

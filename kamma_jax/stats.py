@@ -15,7 +15,6 @@ import argparse
 import contextlib
 import importlib.util
 import json
-import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -290,4 +289,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(errors.run_command(main))
+    errors.finish(errors.run_command(main))
