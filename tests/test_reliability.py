@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import signal
 import subprocess
@@ -197,8 +198,12 @@ def test_sigterm_while_compiling_then_resume_equals_uninterrupted(short_cfg, sho
     run_dir = tmp_path / "early"
     err_path = tmp_path / "stderr.txt"
     with err_path.open("w") as err:
+        # Without the shared compilation cache, so compiling takes seconds and the signal surely
+        # lands in it (a cache hit once let this short run finish first).
+        env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
         proc = subprocess.Popen(train_cmd("--config", str(short_cfg), "--run-dir", str(run_dir)),
-                                cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err, text=True)
+                                cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err, text=True,
+                                env=env)
         deadline = time.time() + 120
         while "compiling" not in err_path.read_text():
             assert proc.poll() is None and time.time() < deadline, err_path.read_text()
