@@ -51,12 +51,16 @@ def wait_for_checkpoint(run_dir: Path, proc: subprocess.Popen, step: int = 1) ->
         time.sleep(0.2)
 
 
-@pytest.fixture(scope="module")
-def reference(cfg_file, tmp_path_factory) -> Path:
-    run_dir = tmp_path_factory.mktemp("runs") / "reference"
-    out = run("--config", str(cfg_file), "--run-dir", str(run_dir))
+def finished_run(cfg: Path, run_dir: Path) -> Path:
+    """Train `cfg` uninterrupted into `run_dir`."""
+    out = run("--config", str(cfg), "--run-dir", str(run_dir))
     assert out.returncode == 0, out.stderr
     return run_dir
+
+
+@pytest.fixture(scope="module")
+def reference(cfg_file, tmp_path_factory) -> Path:
+    return finished_run(cfg_file, tmp_path_factory.mktemp("runs") / "reference")
 
 
 @pytest.fixture(scope="module")
@@ -70,10 +74,7 @@ def short_cfg(cfg_file, tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def short_reference(short_cfg, tmp_path_factory) -> Path:
-    run_dir = tmp_path_factory.mktemp("runs") / "short"
-    out = run("--config", str(short_cfg), "--run-dir", str(run_dir))
-    assert out.returncode == 0, out.stderr
-    return run_dir
+    return finished_run(short_cfg, tmp_path_factory.mktemp("runs") / "short")
 
 
 def test_sigterm_then_resume_equals_uninterrupted(cfg_file, reference, tmp_path):
