@@ -9,7 +9,7 @@ from typing import Any
 import jax
 import orbax.checkpoint as ocp
 
-from kamma_jax.errors import UserError, one_line
+from kamma_jax.errors import UserError, one_line, only_main_thread_output
 from kamma_jax.trainer import TrainState
 
 
@@ -72,7 +72,8 @@ def latest_step(directory: Path) -> int | None:
 def read_meta(mngr: ocp.CheckpointManager, step: int) -> dict[str, Any]:
     """The JSON metadata of checkpoint `step`."""
     try:
-        return mngr.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))["meta"]
+        with only_main_thread_output():
+            return mngr.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))["meta"]
     except Exception as err:  # orbax raises many types for unreadable files
         raise CheckpointError(f"checkpoint {step} in {mngr.directory} cannot be read "
                               f"({type(err).__name__}: {one_line(err)}); delete that step's "
@@ -88,7 +89,8 @@ def restore(mngr: ocp.CheckpointManager, step: int, template: TrainState) -> Tra
     abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, _split(template, has_replay))
     args = {k: ocp.args.StandardRestore(v) for k, v in abstract.items()}
     try:
-        out = mngr.restore(step, args=ocp.args.Composite(**args))
+        with only_main_thread_output():
+            out = mngr.restore(step, args=ocp.args.Composite(**args))
     except Exception as err:
         raise CheckpointError(
             f"checkpoint {step} in {mngr.directory} is incomplete or corrupt ({type(err).__name__}:"

@@ -11,8 +11,9 @@ import argparse
 import contextlib
 import os
 import sys
+import threading
 from collections.abc import Callable, Iterator
-from typing import NoReturn
+from typing import Any, NoReturn, TextIO
 
 EXIT_DIVERGED = 1
 EXIT_USER_ERROR = 2
@@ -59,6 +60,35 @@ def run_command(main: Callable[[], int]) -> int:
     except KeyboardInterrupt as stop:
         print(str(stop) or "interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+
+
+class MainThreadOnly:
+    """A text stream that passes on what the main thread writes and drops other threads' writes;
+    everything else (fileno, encoding, isatty...) is the wrapped stream's."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        if threading.current_thread() is threading.main_thread():
+            return self._stream.write(text)
+        return len(text)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def only_main_thread_output() -> Iterator[None]:
+    """Inside the block, drop what other threads write to stderr; if the block raises, keep
+    dropping it (the command is about to end with a one-line error). Around checkpoint reads:
+    when one read fails, TensorStore's reads still in flight finish into orbax's closed event
+    loop and print 'Event loop is closed' tracebacks from their threads, before or after the
+    error (seen in CI)."""
+    stream = sys.stderr
+    sys.stderr = MainThreadOnly(stream)
+    yield
+    sys.stderr = stream
 
 
 def finish(code: int) -> NoReturn:

@@ -3,8 +3,10 @@ command's `main` (one subprocess checks the real process: status, one line, no w
 
 from __future__ import annotations
 
+import io
 import subprocess
 import sys
+import threading
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -14,7 +16,7 @@ import yaml
 import train
 from kamma_jax import config as C
 from kamma_jax import evaluate, grid, rollout
-from kamma_jax.errors import run_command
+from kamma_jax.errors import only_main_thread_output, run_command
 from tests.conftest import TINY
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -153,3 +155,25 @@ def test_low_update_runs_are_flagged_in_the_summary(tmp_path):
         "(--episodes) or lower agent.learning_starts"]
     line = train.done_line(tmp_path, summary)
     assert line.endswith("1 warning(s) in summary.json: " + summary["warnings"][0])
+
+
+def test_background_threads_are_muted_around_checkpoint_reads(monkeypatch):
+    """Other threads' writes are dropped inside the block and, after a failure, for good; the
+    main thread's error still gets through."""
+    err = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", err)
+
+    def from_a_thread(text: str) -> None:
+        worker = threading.Thread(target=lambda: sys.stderr.write(text))
+        worker.start()
+        worker.join()
+
+    with only_main_thread_output():
+        from_a_thread("Traceback (noise during a read)\n")
+        sys.stderr.write("main 1\n")
+    from_a_thread("thread after a good read\n")
+    with pytest.raises(OSError), only_main_thread_output():
+        raise OSError("corrupt")
+    from_a_thread("Traceback (noise after a failed read)\n")
+    sys.stderr.write("error: corrupt\n")
+    assert err.getvalue() == "main 1\nthread after a good read\nerror: corrupt\n"
