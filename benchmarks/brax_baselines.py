@@ -16,10 +16,10 @@ import time
 
 import jax
 import jax.numpy as jnp
+from kamma_jax.envs import SkidSteerEnv, TaskParams
 
 from benchmarks.common import device_info, print_table, write_json
 from benchmarks.trainer_throughput import trainer_rate
-from envs import SkidSteerEnv, TaskParams
 from kamma_jax import config as C
 
 if not hasattr(jax, "device_put_replicated"):

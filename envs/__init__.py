@@ -2,10 +2,10 @@
 
 from brax.envs import register_environment
 
-from envs.bound import episode_from_rest, full_torque_bound, full_torque_speeds
-from envs.expert import expert_torques
-from envs.params import Randomization, RobotParams, TaskParams
-from envs.skid_steer import ENV_NAME, OBS_FIELDS, SkidSteerEnv, action_to_torques, torques_to_action
+from .bound import episode_from_rest, full_torque_bound, full_torque_speeds
+from .expert import expert_torques
+from .params import Randomization, RobotParams, TaskParams
+from .skid_steer import ENV_NAME, OBS_FIELDS, SkidSteerEnv, action_to_torques, torques_to_action
 
 register_environment(ENV_NAME, SkidSteerEnv)
 

@@ -8,7 +8,7 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from envs.skid_steer import SkidSteerEnv
+from .skid_steer import SkidSteerEnv
 
 EPISODE_SEED = 0
 """Seed of the reset key of every episode from rest: it fixes the start heading (and, with

@@ -3,7 +3,7 @@ wheel-shape accuracy, the friction cone with sliding tyres, the expert and the f
 on the SPEC §7 ramp, the randomised model's derived constants (simulated speed-up over real time
 comes from benchmarks/env_throughput.py).
 
-    python -m envs.calibrate
+    python -m kamma_jax.envs.calibrate
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from envs import (
+from . import (
     Randomization,
     RobotParams,
     SkidSteerEnv,
@@ -23,7 +23,7 @@ from envs import (
     full_torque_bound,
     native,
 )
-from envs.randomization import RANGES
+from .randomization import RANGES
 
 
 def analytic_speed(p: RobotParams, torque: float, t: np.ndarray) -> np.ndarray:

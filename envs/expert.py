@@ -5,7 +5,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from envs.params import RobotParams, TaskParams
+from .params import RobotParams, TaskParams
 
 
 def expert_torques(obs: jax.Array, robot: RobotParams, task: TaskParams) -> jax.Array:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import mujoco
 
-from envs.params import RobotParams
+from .params import RobotParams
 
 WHEEL_NAMES = ("fl", "rl", "fr", "rr")
 """Wheel order of every torque vector: front-left, rear-left, front-right, rear-right."""

@@ -2,8 +2,8 @@
 (`mujoco.mj_step` on the env's MJCF) with solver settings MJX does not use, and a table of how far
 a policy's tracking moves between the two.
 
-    python -m envs.native                    # the Controller on the SPEC §7 ramp, every setting
-    python -m envs.native --friction 0.05    # the same where the tyres slide
+    python -m kamma_jax.envs.native                    # the Controller on the SPEC §7 ramp, every setting
+    python -m kamma_jax.envs.native --friction 0.05    # the same where the tyres slide
 """
 
 from __future__ import annotations
@@ -19,10 +19,10 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from envs import bound
-from envs.model import mj_model
-from envs.params import RobotParams, TaskParams
-from envs.skid_steer import SkidSteerEnv, action_to_torques, chassis_motion, observation
+from . import bound
+from .model import mj_model
+from .params import RobotParams, TaskParams
+from .skid_steer import SkidSteerEnv, action_to_torques, chassis_motion, observation
 
 
 @dataclass(frozen=True)

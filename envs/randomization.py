@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 from mujoco import mjx
 
-from envs.params import Randomization
+from .params import Randomization
 
 RANGES = ("mass_scale", "friction_scale", "damping_scale", "inertia_scale", "torque_gain",
           "noise_v", "noise_omega")

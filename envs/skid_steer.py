@@ -8,10 +8,10 @@ from brax import math as bmath
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from envs.expert import expert_torques
-from envs.model import mj_model
-from envs.params import Randomization, RobotParams, TaskParams
-from envs.randomization import randomized_model, sample
+from .expert import expert_torques
+from .model import mj_model
+from .params import Randomization, RobotParams, TaskParams
+from .randomization import randomized_model, sample
 
 ENV_NAME = "skid_steer"
 OBS_FIELDS = ("v_cmd", "omega_cmd", "e_v", "e_omega", "a_v", "a_omega")

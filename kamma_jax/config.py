@@ -11,8 +11,8 @@ from typing import Any
 
 import yaml
 
-from envs.params import Randomization, RobotParams, TaskParams
-from envs.params import documented as _doc
+from kamma_jax.envs.params import Randomization, RobotParams, TaskParams
+from kamma_jax.envs.params import documented as _doc
 
 ALGOS = ("ddpg", "ka-ddpg", "kamma", "kamma-il")
 CURRICULA = ("none", "gv", "bd")

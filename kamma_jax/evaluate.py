@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from envs import episode_from_rest, full_torque_bound
+from kamma_jax.envs import episode_from_rest, full_torque_bound
 from kamma_jax.errors import ArgumentParser, finish, run_command
 from kamma_jax.packs import LoadedRun, load_run
 from kamma_jax.rundir import RunDir, write_json

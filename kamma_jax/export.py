@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from envs import OBS_FIELDS
 from kamma_jax import normalization, policy
+from kamma_jax.envs import OBS_FIELDS
 from kamma_jax.errors import ArgumentParser, UserError, finish, run_command
 from kamma_jax.trainer import WHEELS
 

@@ -13,9 +13,9 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from tqdm import tqdm
 
-from envs import SkidSteerEnv
 from kamma_jax import checkpointing
 from kamma_jax import config as C
+from kamma_jax.envs import SkidSteerEnv
 from kamma_jax.errors import UserError
 from kamma_jax.run_logging import history
 from kamma_jax.rundir import RunDir, Variant, read_variants

@@ -20,8 +20,8 @@ from typing import Any
 import jax
 import numpy as np
 
-from envs import SkidSteerEnv, action_to_torques
 from kamma_jax import config as C
+from kamma_jax.envs import SkidSteerEnv, action_to_torques
 from kamma_jax.errors import UserError, one_line
 from kamma_jax.packs import build_pack
 from kamma_jax.rundir import RunDir, read_variants

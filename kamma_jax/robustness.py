@@ -27,9 +27,9 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 
-from envs import Randomization
-from envs.randomization import RANGES
 from kamma_jax import config as C
+from kamma_jax.envs import Randomization
+from kamma_jax.envs.randomization import RANGES
 from kamma_jax.errors import UserError
 from kamma_jax.evaluate import RAMP, _jsonable, episode_metrics, ramp_commands, rollout
 from kamma_jax.packs import LoadedRun, make_env

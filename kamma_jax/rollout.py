@@ -29,9 +29,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from envs import episode_from_rest  # noqa: E402
-from envs.model import WHEEL_NAMES, mjcf  # noqa: E402
 from kamma_jax import policy as policy_lib  # noqa: E402
+from kamma_jax.envs import episode_from_rest  # noqa: E402
+from kamma_jax.envs.model import WHEEL_NAMES, mjcf  # noqa: E402
 from kamma_jax.errors import ArgumentParser, UserError, finish, one_line, run_command  # noqa: E402
 
 VIDEO_SIZE = (480, 640)

@@ -9,8 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
-from envs import (
+from kamma_jax.envs import (
     ENV_NAME,
     RobotParams,
     TaskParams,
@@ -19,7 +18,7 @@ from envs import (
     full_torque_speeds,
     torques_to_action,
 )
-from envs.skid_steer import reward_terms
+from kamma_jax.envs.skid_steer import reward_terms
 
 P = RobotParams()
 
@@ -81,7 +80,7 @@ def test_sliding_wheels_accelerate_at_mu_g_at_every_heading():
     0.5886 m/s, and four equal forces give no yaw. A pyramidal cone gives 0.40-0.58 m/s and up to
     0.2 rad/s of yaw over these headings (envs/PHYSICS.md).
     """
-    from envs import SkidSteerEnv
+    from kamma_jax.envs import SkidSteerEnv
 
     mu, g = 0.03, 9.81
     env = SkidSteerEnv(RobotParams(friction=mu), TaskParams(action_dim=4))
@@ -202,7 +201,7 @@ def test_registered_with_brax_and_wrappable():
 
 
 def test_observation_noise_changes_only_the_observation():
-    from envs import SkidSteerEnv
+    from kamma_jax.envs import SkidSteerEnv
 
     noisy = SkidSteerEnv(RobotParams(), TaskParams(obs_noise_v=0.05))
     s = noisy.step(noisy.reset_to(jax.random.PRNGKey(0), jnp.array([1.5, 0.0])), jnp.zeros(4))

@@ -19,8 +19,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from kamma_jax.envs.probe import ProbeEnv
 
-from envs.probe import ProbeEnv
 from kamma_jax import config as C
 from kamma_jax.trainer import AgentSpec, Trainer, stack_specs
 

@@ -6,9 +6,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
-from envs import native
-from envs.bound import EPISODE_SEED
+from kamma_jax.envs import native
+from kamma_jax.envs.bound import EPISODE_SEED
 
 COMMANDS = np.array([1.0, 2.0])
 

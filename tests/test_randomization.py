@@ -6,9 +6,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
-from envs import Randomization, RobotParams, SkidSteerEnv, TaskParams, action_to_torques
-from envs.randomization import RANGES
+from kamma_jax.envs import Randomization, RobotParams, SkidSteerEnv, TaskParams, action_to_torques
+from kamma_jax.envs.randomization import RANGES
 
 P = RobotParams()
 G = 9.81
