@@ -16,11 +16,11 @@ import time
 
 import jax
 import jax.numpy as jnp
-from kamma_jax.envs import SkidSteerEnv, TaskParams
 
 from benchmarks.common import device_info, print_table, write_json
 from benchmarks.trainer_throughput import trainer_rate
 from kamma_jax import config as C
+from kamma_jax.envs import SkidSteerEnv, TaskParams
 
 if not hasattr(jax, "device_put_replicated"):
     jax.device_put_replicated = lambda x, devices: jax.tree.map(  # noqa: E731

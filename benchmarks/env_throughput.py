@@ -11,9 +11,9 @@ import argparse
 
 import jax
 import jax.numpy as jnp
-from kamma_jax.envs import RobotParams, SkidSteerEnv, TaskParams
 
 from benchmarks.common import device_info, print_table, timed, write_json
+from kamma_jax.envs import RobotParams, SkidSteerEnv, TaskParams
 
 
 def rollout_fn(env: SkidSteerEnv, num_envs: int, steps: int):

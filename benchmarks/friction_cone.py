@@ -13,10 +13,10 @@ import time
 
 import jax
 import numpy as np
-from kamma_jax.envs import RobotParams, SkidSteerEnv, TaskParams
 
 from benchmarks.common import device_info, print_table, timed, write_json
 from benchmarks.env_throughput import rollout_fn
+from kamma_jax.envs import RobotParams, SkidSteerEnv, TaskParams
 
 CONES = ("pyramidal", "elliptic")
 

@@ -10,11 +10,11 @@ import argparse
 import time
 
 import jax
-from kamma_jax.envs import SkidSteerEnv
 
 from benchmarks.common import device_info, print_table, write_json
 from benchmarks.env_throughput import measure
 from kamma_jax import config as C
+from kamma_jax.envs import SkidSteerEnv
 from kamma_jax.trainer import AgentSpec, Trainer, stack_specs
 
 

@@ -28,9 +28,8 @@ import pytest  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from kamma_jax.envs import Randomization, RobotParams, SkidSteerEnv, TaskParams  # noqa: E402
-
 from kamma_jax import config as C  # noqa: E402
+from kamma_jax.envs import Randomization, RobotParams, SkidSteerEnv, TaskParams  # noqa: E402
 
 TINY = {
     "agent": {"hidden": [32, 32], "batch_size": 64, "replay_capacity": 4000,

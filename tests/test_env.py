@@ -9,6 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+
 from kamma_jax.envs import (
     ENV_NAME,
     RobotParams,

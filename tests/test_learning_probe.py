@@ -19,9 +19,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from kamma_jax.envs.probe import ProbeEnv
 
 from kamma_jax import config as C
+from kamma_jax.envs.probe import ProbeEnv
 from kamma_jax.trainer import AgentSpec, Trainer, stack_specs
 
 PROBE = {

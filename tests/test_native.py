@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+
 from kamma_jax.envs import native
 from kamma_jax.envs.bound import EPISODE_SEED
 

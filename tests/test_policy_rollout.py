@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from kamma_jax.envs import torques_to_action
 
 from kamma_jax import grid, policy, rollout
+from kamma_jax.envs import torques_to_action
 from kamma_jax.errors import UserError, run_command
 from kamma_jax.evaluate import agent_rows
 

@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+
 from kamma_jax.envs import Randomization, RobotParams, SkidSteerEnv, TaskParams, action_to_torques
 from kamma_jax.envs.randomization import RANGES
 

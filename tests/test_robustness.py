@@ -6,10 +6,10 @@ import json
 
 import jax
 import pytest
-from kamma_jax.envs import full_torque_speeds
 
 from kamma_jax import config as C
 from kamma_jax import evaluate, robustness
+from kamma_jax.envs import full_torque_speeds
 from kamma_jax.errors import UserError
 from kamma_jax.packs import make_env
 from tests.conftest import TINY

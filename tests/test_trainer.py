@@ -113,7 +113,6 @@ def test_ka_ddpg_applies_blend(mixed_pack, tiny_trainer):
 
 def test_trainer_refuses_an_env_without_four_wheel_actions(tiny_cfg):
     from kamma_jax.envs import SkidSteerEnv, TaskParams
-
     from kamma_jax.trainer import Trainer
 
     with pytest.raises(ValueError, match="takes 2 action dimensions"):
