@@ -154,3 +154,18 @@ def test_grid_entries_carry_their_own_overrides_and_seed_counts():
     assert packs(g, None) == [["thesis", "robust", "default"]]
     # A pack is filled up to max_agents agents: 5 + 5 fit in 12, the 10-seed variant does not.
     assert packs(g, 12) == [["thesis", "robust"], ["default"]]
+
+
+def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
+    from kamma_jax.grid import load_grid, packs
+
+    files = sorted((ROOT / "configs" / "grids").glob("*.yaml"))
+    assert {"thesis", "tuned", "diagnosis", "small-cpu", "tiny"} <= {f.stem for f in files}
+    for f in files:
+        grid = load_grid(str(f))
+        assert grid.variants and all(len(grid.seeds_of(v)) >= 1 for v in grid.variants), f
+    # Their files say every row shares one compiled program (agent.critics=2 everywhere).
+    for name, agents in {"diagnosis": 14 * 5 + 2 * 10, "small-cpu": 4 * 5}.items():
+        grid = load_grid(name)
+        assert len(packs(grid, None)) == 1, name
+        assert sum(len(grid.seeds_of(v)) for v in grid.variants) == agents, name

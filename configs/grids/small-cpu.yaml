@@ -1,0 +1,28 @@
+# The thesis core against the project default at a size a 2-core CPU trains in well under an
+# hour: KAMMA 4D and KAMMA-GV (the README command's variant), 5 seeds each, 32 envs, 128-128
+# networks, batch 256, 8 updates per vectorised step, 640 episodes (2,000 vectorised steps),
+# expert hand-over and curriculum over 20 k env steps (the ANCHORS CPU run's size). It tests the
+# cores' robustness across seeds, not the full-size result (docs/learning.md).
+name: small-cpu
+seeds: 5
+seed: 20
+set:
+  - agent.critics=2
+  - agent.hidden=[128, 128]
+  - agent.batch_size=256
+  - agent.updates_per_step=8
+  - agent.replay_capacity=100000
+  - schedule.decay_steps=20000
+  - curriculum.horizon_steps=20000
+  - train.num_envs=32
+  - train.episodes=640
+  - train.chunk_iterations=100
+  - train.checkpoint_every=1000000
+  - train.checkpoint_replay=false
+variants:
+  thesis: configs/thesis/kamma.yaml
+  default: configs/kamma.yaml
+  thesis-gv: configs/thesis/kamma-gv.yaml
+  default-gv: configs/kamma-gv.yaml
+tables:
+  small: [thesis, default, thesis-gv, default-gv, controller]
