@@ -11,6 +11,10 @@ from pathlib import Path
 
 import jax
 
+SMOKE_CONFIG = ["agent.hidden=[16, 16]", "agent.batch_size=32", "agent.replay_capacity=4000",
+                "agent.learning_starts=64", "agent.updates_per_step=1", "robot.episode_steps=20"]
+"""Overrides of our config for a CPU smoke run of a benchmark (tiny, learns nothing)."""
+
 
 def device_info() -> dict[str, str]:
     """Card, JAX version and commit of this measurement."""
@@ -54,3 +58,38 @@ def write_json(path: str | None, payload: dict) -> None:
     if path:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         Path(path).write_text(json.dumps(payload, indent=2))
+
+
+COMPILE_EVENTS = ("/jax/core/compile/jaxpr_trace_duration",
+                  "/jax/core/compile/jaxpr_to_mlir_module_duration",
+                  "/jax/core/compile/backend_compile_duration")
+"""JAX's tracing, lowering and XLA-compile events (`jax._src.dispatch`)."""
+
+
+class CompileSpans:
+    """Wall-clock intervals in which JAX traced, lowered or compiled, from JAX's own monitoring
+    events; nested spans (a jit traced inside another) are merged, so nothing counts twice.
+
+    Used to take compilation out of a training clock that some trainer measures with it inside
+    (brax's `training/walltime` includes the first epoch's compile)."""
+
+    def __init__(self) -> None:
+        self.spans: list[tuple[float, float]] = []
+        jax.monitoring.register_event_time_span_listener(self._record)
+
+    def _record(self, event: str, start: float, end: float, **_: object) -> None:
+        if event in COMPILE_EVENTS:
+            self.spans.append((start, end))
+
+    def close(self) -> None:
+        jax.monitoring.unregister_event_time_span_listener(self._record)
+
+    def seconds(self, t0: float, t1: float) -> float:
+        """Length of the union of the spans within [t0, t1] (`time.time()` seconds)."""
+        total, reach = 0.0, t0
+        for start, end in sorted(self.spans):
+            start, end = max(start, reach), min(end, t1)
+            if end > start:
+                total += end - start
+                reach = end
+        return total

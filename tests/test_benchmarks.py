@@ -1,0 +1,137 @@
+"""The time-to-quality and pack-scaling benchmarks: their metrics on hand-computed curves
+(pure numpy) and one tiny end-to-end run of each command line (CPU, learns nothing)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from benchmarks.common import CompileSpans
+from benchmarks.time_to_quality import (
+    Run,
+    mean_over_window,
+    median_time,
+    merge,
+    run_metrics,
+    summarize,
+    time_to_threshold,
+)
+
+ROOT = Path(__file__).resolve().parent.parent
+FAST_XLA = {"XLA_FLAGS": "--xla_backend_optimization_level=0"}
+"""Quicker CPU compiles for the smoke runs (slower code; they time nothing)."""
+
+
+def test_time_to_threshold_interpolates_the_first_crossing():
+    t, e = [0.0, 10.0, 20.0, 30.0], [1.0, 0.6, 0.2, 0.5]
+    # 0.6 -> 0.2 between 10 and 20 s crosses 0.4 half way: 15 s; the later rise does not matter
+    assert time_to_threshold(t, e, 0.4) == pytest.approx(15.0)
+    assert time_to_threshold(t, e, 0.6) == pytest.approx(10.0)   # exactly at an evaluation
+    assert time_to_threshold(t, e, 1.0) == 0.0                   # already there at the start
+    assert time_to_threshold(t, e, 0.1) is None                  # never reached
+
+
+def test_mean_over_window_is_the_trapezoid_time_average():
+    t, e = [0.0, 10.0, 20.0], [1.0, 0.5, 0.5]
+    assert mean_over_window(t, e, 20.0) == pytest.approx((7.5 + 5.0) / 20)
+    # window inside a segment: interpolated end point, 0..10 s then 10..15 s at 0.5
+    assert mean_over_window(t, e, 15.0) == pytest.approx((7.5 + 2.5) / 15)
+    assert mean_over_window(t, e, 5.0) == pytest.approx(0.875)   # (1 + 0.75) / 2
+
+
+def test_run_metrics_and_medians_count_never_reached_as_infinitely_late():
+    m = run_metrics([0.0, 10.0], [1.0, 0.2], 0.6, 10.0)
+    assert m == {"time_to_controller_s": pytest.approx(5.0), "best_tracking_error": 0.2,
+                 "auc": pytest.approx(0.6)}
+    assert median_time([5.0, None, 7.0]) == 7.0
+    assert median_time([5.0, None, None]) is None
+
+
+def test_summarize_uses_the_common_window_of_all_runs():
+    def run(seed, times, errors):
+        return {"seed": seed, "compile_s": 1.0, "times_s": times, "env_steps": [0] * len(times),
+                "tracking_error": errors}
+
+    payload = {"controller_tracking_error": 0.5, "trainers": {
+        "a": {"runs": [run(0, [0.0, 10.0, 20.0], [1.0, 0.0, 0.0]),
+                       run(1, [0.0, 20.0], [1.0, 1.0])]},
+        "b": {"runs": [run(0, [0.0, 10.0], [1.0, 0.6])]}}}
+    out = summarize(payload)
+    assert out["common_window_s"] == 10.0
+    a = out["trainers"]["a"]
+    assert [r["time_to_controller_s"] for r in a["runs"]] == [pytest.approx(5.0), None]
+    assert a["summary"]["reached"] == 1 and a["summary"]["time_to_controller_s"] is None
+    assert a["runs"][0]["auc"] == pytest.approx(0.5)
+    assert out["trainers"]["b"]["summary"]["auc"] == pytest.approx(0.8)
+
+
+def test_snapshots_at_zero_every_period_and_at_the_budget():
+    run = Run(seed=0, every_s=2.0, budget_s=5.0)
+    clocks = [0.0, 0.7, 2.1, 2.5, 4.4, 5.3]
+    stops = [run.offer(c, int(10 * c), np.float32(c)) for c in clocks]
+    assert stops == [False] * 5 + [True]
+    assert run.times_s == [0.0, 2.1, 4.4, 5.3]
+    assert run.params == [np.float32(c) for c in run.times_s]
+
+
+def test_compile_spans_merge_nested_and_clip_to_the_window():
+    spans = CompileSpans()
+    spans.close()
+    spans.spans = [(0.0, 4.0), (1.0, 2.0), (3.0, 6.0), (8.0, 9.0)]
+    assert spans.seconds(0.0, 10.0) == pytest.approx(7.0)
+    assert spans.seconds(5.0, 8.5) == pytest.approx(1.5)
+
+
+def _run(module: str, *args: str) -> str:
+    res = subprocess.run([sys.executable, "-m", module, *args], cwd=ROOT, capture_output=True,
+                         text=True, timeout=1500, env={**os.environ, **FAST_XLA})
+    assert res.returncode == 0, res.stderr[-3000:]
+    return res.stdout
+
+
+def test_time_to_quality_runs_end_to_end(tmp_path):
+    out, png = tmp_path / "ttq.json", tmp_path / "ttq.png"
+    stdout = _run("benchmarks.time_to_quality", "--smoke", "--envs", "4", "--seeds", "20",
+                  "--budget-s", "2", "--eval-every-s", "1", "--json", str(out), "--png", str(png))
+    assert "time to Controller s" in stdout
+    res = json.loads(out.read_text())
+    assert png.stat().st_size > 0
+    assert set(res["trainers"]) == {"ours", "sac", "ppo"}
+    assert res["ramp"] == [1.0, 2.0, 5] and 0 < res["controller_tracking_error"] < 2
+    for name, t in res["trainers"].items():
+        assert {"settings", "runs", "summary"} <= set(t), name
+        (r,) = t["runs"]
+        assert r["times_s"][0] == 0.0 and r["times_s"][-1] >= 2.0
+        assert np.all(np.diff(r["times_s"]) > 0) and np.all(np.diff(r["env_steps"]) > 0)
+        assert len(r["tracking_error"]) == len(r["times_s"])
+        assert all(0 < e < 2 for e in r["tracking_error"])
+        assert r["compile_s"] > 0 and {"time_to_controller_s", "best_tracking_error",
+                                       "auc"} <= set(r)
+    # merging two outputs gives one trainer with both runs
+    merged = summarize(merge([str(out), str(out)]))
+    assert len(merged["trainers"]["ours"]["runs"]) == 2
+    assert math.isclose(merged["common_window_s"], res["common_window_s"])
+
+
+def test_pack_scaling_runs_end_to_end(tmp_path):
+    out = tmp_path / "packs.json"
+    stdout = _run("benchmarks.pack_scaling", "--smoke", "--agents", "1", "2", "--envs", "4",
+                  "--iterations", "10", "--repeats", "1", "--raw-envs", "4", "--json", str(out))
+    assert "ms_per_iteration" in stdout and "latency-bound" in stdout
+    res = json.loads(out.read_text())
+    assert [r["agents"] for r in res["rows"]] == [1, 2]
+    for r in res["rows"]:
+        assert r["ms_per_iteration"] > 0 and r["compile_s"] > 0
+        assert r["env_steps_per_s_total"] == pytest.approx(
+            r["agents"] * r["env_steps_per_s_per_agent"])
+        assert r["peak_memory_gib"] == "n/a" or r["peak_memory_gib"] > 0
+    assert res["rows"][0]["total_over_1_agent"] == pytest.approx(1.0)
+    assert [r["envs"] for r in res["raw"]] == [4]
+    assert isinstance(res["latency_bound"], bool)
