@@ -252,7 +252,7 @@ def train_ours(cfg: C.ExperimentConfig, seeds: list[int], new_run: Callable[[int
     for seed in seeds:
         run = new_run(seed)
         specs = stack_specs([AgentSpec.from_config(cfg, seed)])
-        state = trainer.init(specs)
+        state = jax.block_until_ready(trainer.init(specs))  # not on the clock
         if compiled is None:
             t0 = time.perf_counter()
             compiled = trainer.run_chunk.lower(state, specs, OURS_CHUNK).compile()
