@@ -19,6 +19,9 @@ CURRICULA = ("none", "gv", "bd")
 SCHEDULES = ("linear", "exponential", "staged")
 GUIDE_NORMS = ("norm", "squared")
 CORES = ("ddpg", "td3")
+TRIGGERS = ("clock", "performance")
+MASKED_ALGOS = ("kamma", "kamma-il")
+"""Learners whose expert acts by KAMMA's Bernoulli mask (the only ones the Q-filter applies to)."""
 
 
 def _positive(section: str, obj: Any, names: str) -> None:
@@ -86,6 +89,11 @@ class AgentConfig:
     bootstrap_truncation: bool = _doc(
         "bootstrap through time-limit truncations (SPEC §2); false treats them as terminal",
         default=True)
+    expert_q_filter: bool = _doc(
+        "KAMMA-Q: where the Bernoulli mask lets the expert act, it acts only if the critic rates "
+        "its action above the learner's, Q(s, a_exp) > Q(s, mu(s)) (Nair et al. 2018), Q the min "
+        "of the critic heads with td3; off before the first update. kamma / kamma-il only "
+        "(docs/adaptive.md)", default=False)
 
     @property
     def critic_heads(self) -> int:
@@ -96,6 +104,9 @@ class AgentConfig:
         _choice("agent", "algo", self.algo, ALGOS)
         _choice("agent", "guide_norm", self.guide_norm, GUIDE_NORMS)
         _choice("agent", "core", self.core, CORES)
+        if self.expert_q_filter and self.algo not in MASKED_ALGOS:
+            raise ValueError(f"agent.expert_q_filter filters KAMMA's expert mask; agent.algo "
+                             f"{self.algo!r} has none (use {' or '.join(MASKED_ALGOS)})")
         _positive("agent", self, "actor_lr critic_lr batch_size replay_capacity tau gamma "
                   "updates_per_step learning_starts reward_scale policy_delay")
         if self.critics not in (0, 1, 2):
@@ -131,10 +142,35 @@ class ScheduleConfig:
                      default="linear")
     decay_steps: int = _doc("T: env steps (summed over envs) of the decay", default=300_000)
     stages: int = _doc("number of equal steps down for the staged schedule", default=4)
+    trigger: str = _doc(
+        "clock: p_t follows `kind` over decay_steps (the thesis); performance: p starts at p_max "
+        "and moves by p_step at each probe decision (handover_ratio, takeback_ratio; needs "
+        "probe.envs > 0; docs/adaptive.md)", default="clock")
+    p_max: float = _doc(
+        "performance: highest p and its start. Below 1, because at p = 1 KAMMA stores zero "
+        "reward on every step and the learner could never earn the first step down",
+        default=0.9)
+    p_min: float = _doc("performance: lowest p (the expert is handed over once p reaches it)",
+                        default=0.0)
+    p_step: float = _doc("performance: how much p moves at one decision", default=0.1)
+    handover_ratio: float = _doc(
+        "performance: p steps down when the learner's mean probe error is at most this times "
+        "the Controller's on the same commands (below 1: it must beat the Controller by that "
+        "margin)", default=1.1)
+    takeback_ratio: float = _doc(
+        "performance: p steps up when the learner's mean probe error is above this times the "
+        "Controller's (it fell behind)", default=1.5)
 
     def __post_init__(self) -> None:
         _choice("schedule", "kind", self.kind, SCHEDULES)
-        _positive("schedule", self, "decay_steps stages")
+        _choice("schedule", "trigger", self.trigger, TRIGGERS)
+        _positive("schedule", self, "decay_steps stages p_step handover_ratio takeback_ratio")
+        if not 0 <= self.p_min <= self.p_max <= 1:
+            raise ValueError(f"schedule.p_min ({self.p_min}) and schedule.p_max ({self.p_max}) "
+                             "must satisfy 0 <= p_min <= p_max <= 1")
+        if self.takeback_ratio < self.handover_ratio:
+            raise ValueError(f"schedule.takeback_ratio ({self.takeback_ratio}) must be at least "
+                             f"schedule.handover_ratio ({self.handover_ratio})")
 
 
 @dataclass(frozen=True)
@@ -150,15 +186,50 @@ class CurriculumConfig:
     gv_sigma_end: float = _doc("GV std at the end of the horizon in m/s", default=0.5)
     gv_stages: int = _doc("GV widens in this many equal stages; 0 widens smoothly", default=0)
     bd_std: float = _doc("std of each BD mode in m/s", default=0.05)
+    trigger: str = _doc(
+        "clock: GV widens and BD drifts over horizon_steps (the thesis); performance: they "
+        "advance by level_step at each probe decision the learner passes (advance_ratio; needs "
+        "probe.envs > 0 and kind gv or bd; docs/adaptive.md)", default="clock")
+    level_step: float = _doc(
+        "performance: progress added per passed decision (0: narrowest / modes together, 1: "
+        "widest / modes at v_low and v_high)", default=0.1)
+    advance_ratio: float = _doc(
+        "performance: the curriculum advances when the learner's mean probe error on the "
+        "current command distribution is at most this times the Controller's on the same "
+        "commands", default=1.1)
 
     def __post_init__(self) -> None:
         _choice("curriculum", "kind", self.kind, CURRICULA)
-        _positive("curriculum", self, "horizon_steps gv_sigma_start gv_sigma_end bd_std")
+        _choice("curriculum", "trigger", self.trigger, TRIGGERS)
+        _positive("curriculum", self, "horizon_steps gv_sigma_start gv_sigma_end bd_std "
+                  "level_step advance_ratio")
+        if self.trigger == "performance" and self.kind == "none":
+            raise ValueError("curriculum.trigger 'performance' moves a gv or bd curriculum; "
+                             "curriculum.kind is 'none'")
+        if self.level_step > 1:
+            raise ValueError(f"curriculum.level_step must be at most 1, got {self.level_step!r}")
         if self.v_low >= self.v_high:
             raise ValueError(f"curriculum.v_low ({self.v_low}) must be below curriculum.v_high "
                              f"({self.v_high})")
         if self.gv_stages < 0:
             raise ValueError(f"curriculum.gv_stages must be >= 0, got {self.gv_stages!r}")
+
+
+@dataclass(frozen=True)
+class ProbeConfig:
+    """Shadow probe pairs: the learner alone and the Controller alone on the same commands, the
+    evidence of the performance triggers (docs/adaptive.md)."""
+
+    envs: int = _doc(
+        "probe pairs per agent: each pair drives one env by the noise-free learner and its twin "
+        "(same command, same reset key) by the Controller; not stored, not counted as training "
+        "episodes. 0: none. Fixes array shapes: agents packed together must agree", default=0)
+    window: int = _doc("probe episodes per decision of the performance triggers", default=8)
+
+    def __post_init__(self) -> None:
+        _positive("probe", self, "window")
+        if isinstance(self.envs, bool) or not isinstance(self.envs, int) or self.envs < 0:
+            raise ValueError(f"probe.envs must be an integer >= 0, got {self.envs!r}")
 
 
 @dataclass(frozen=True)
@@ -202,6 +273,8 @@ class ExperimentConfig:
     agent: AgentConfig = _doc("learner", default_factory=AgentConfig)
     schedule: ScheduleConfig = _doc("expert schedule", default_factory=ScheduleConfig)
     curriculum: CurriculumConfig = _doc("command curriculum", default_factory=CurriculumConfig)
+    probe: ProbeConfig = _doc("learner-vs-Controller probe pairs (performance triggers)",
+                              default_factory=ProbeConfig)
     train: TrainConfig = _doc("run size and bookkeeping", default_factory=TrainConfig)
 
     def __post_init__(self) -> None:
@@ -209,6 +282,11 @@ class ExperimentConfig:
             raise ValueError(
                 f"curriculum range [{self.curriculum.v_low}, {self.curriculum.v_high}] must lie "
                 f"inside the task range [{self.task.v_cmd_low}, {self.task.v_cmd_high}]")
+        triggered = [f"{name}.trigger" for name in ("schedule", "curriculum")
+                     if getattr(self, name).trigger == "performance"]
+        if triggered and self.probe.envs == 0:
+            raise ValueError(f"{' and '.join(triggered)} 'performance' decide on probe episodes; "
+                             "set probe.envs > 0 (e.g. 16)")
 
     @property
     def needed_iterations(self) -> int:

@@ -108,6 +108,14 @@ class DDPG:
         z = self.actor.apply(params.actor, normalization.apply(params.obs_norm, obs))
         return jax.nn.sigmoid(z)
 
+    def q_value(self, agent: AgentState, obs: jax.Array, action: jax.Array,
+                hp: CoreParams) -> jax.Array:
+        """The online critic's Q(s, a) of raw observations (normalised here): the min of the two
+        heads with td3 (the pessimistic estimate TD3 bootstraps from), head 0 otherwise."""
+        q = self.critic.apply(agent.critic, normalization.apply(agent.obs_norm, obs),
+                              action * hp.action_mask, hp.layernorm)
+        return jnp.where(hp.td3 > 0, q.min(-1), q[..., 0])
+
     def _target(self, agent: AgentState, batch: Transition, next_obs: jax.Array, key: jax.Array,
                 hp: CoreParams) -> jax.Array:
         """y = s r + gamma (1 - terminal) Q'(s', mu'(s')), TD3's min and smoothing where on."""

@@ -17,16 +17,18 @@ from kamma_jax.config import ALGOS
 class Rule:
     """blend: KA-DDPG mixing; mask: KAMMA Bernoulli expert; guide_applied: the guiding reward
     compares the applied action (KAMMA) rather than the agent's own (KA-DDPG); guide_mode:
-    0 env reward only, 1 scheduled mix, 2 guiding reward only (IL); squared: Alg. 1's ||.||^2."""
+    0 env reward only, 1 scheduled mix, 2 guiding reward only (IL); squared: Alg. 1's ||.||^2;
+    q_filter: KAMMA-Q, the masked expert acts only where the critic prefers its action."""
 
     blend: jax.Array
     mask: jax.Array
     guide_applied: jax.Array
     guide_mode: jax.Array
     squared: jax.Array
+    q_filter: jax.Array
 
     @classmethod
-    def from_algo(cls, algo: str, guide_norm: str = "norm") -> Rule:
+    def from_algo(cls, algo: str, guide_norm: str = "norm", q_filter: bool = False) -> Rule:
         if algo not in ALGOS:
             raise ValueError(f"unknown learner {algo!r}; allowed: {', '.join(ALGOS)}")
         blend, mask, applied, mode = {
@@ -34,16 +36,18 @@ class Rule:
             "kamma": (0, 1, 1, 1), "kamma-il": (0, 1, 1, 2)}[algo]
         f = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
         return cls(f(blend), f(mask), f(applied), jnp.asarray(mode, jnp.int32),
-                   jnp.asarray(guide_norm == "squared"))
+                   jnp.asarray(guide_norm == "squared"), jnp.asarray(q_filter))
 
 
-def act(rule: Rule, key: jax.Array, p: jax.Array, u_agent: jax.Array,
-        u_expert: jax.Array) -> tuple[jax.Array, jax.Array]:
+def act(rule: Rule, key: jax.Array, p: jax.Array, u_agent: jax.Array, u_expert: jax.Array,
+        expert_preferred: jax.Array | bool = True) -> tuple[jax.Array, jax.Array]:
     """Executed action per env and the per-env flag 'the expert acted' (KAMMA's mask).
 
-    KA-DDPG: p u_exp + (1 - p) u_agent. KAMMA: u_exp with probability p, drawn per env.
+    KA-DDPG: p u_exp + (1 - p) u_agent. KAMMA: u_exp with probability p, drawn per env; with
+    the Q-filter only where `expert_preferred` (the critic's verdict per env) also holds.
     """
-    expert_acts = jax.random.bernoulli(key, p * rule.mask, u_agent.shape[:-1])
+    drawn = jax.random.bernoulli(key, p * rule.mask, u_agent.shape[:-1])
+    expert_acts = drawn & (expert_preferred | ~rule.q_filter)
     alpha = p * rule.blend
     blended = alpha * u_expert + (1.0 - alpha) * u_agent
     return jnp.where(expert_acts[..., None], u_expert, blended), expert_acts

@@ -35,7 +35,7 @@ def shape_key(cfg: C.ExperimentConfig) -> tuple:
     """Everything that fixes array shapes or compiled constants; packs must agree on it."""
     return (cfg.robot, dataclasses.replace(cfg.task, action_dim=4), cfg.randomization,
             tuple(getattr(cfg.agent, f) for f in STATIC_AGENT_FIELDS), cfg.train.num_envs,
-            cfg.total_iterations, cfg.chunk_iterations)
+            cfg.total_iterations, cfg.chunk_iterations, cfg.probe.envs)
 
 
 def make_env(cfg: C.ExperimentConfig) -> SkidSteerEnv:
@@ -67,7 +67,7 @@ def build_pack(variants: list[Variant]) -> Pack:
         if shape_key(v.cfg) != shape_key(base):
             diff = [f for f in C.differing_fields(base, v.cfg)
                     if f.split(".")[0] in ("robot", "train", "randomization") or f.split(".")[-1] in
-                    (*STATIC_AGENT_FIELDS, "critics", "core")]
+                    (*STATIC_AGENT_FIELDS, "critics", "core") or f == "probe.envs"]
             raise UserError(f"variant {v.name!r} cannot share a program with {variants[0].name!r}:"
                             f" {', '.join(diff)} differ")
     allocated = max(v.cfg.agent.replay_capacity for v in variants)

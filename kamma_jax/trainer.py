@@ -10,6 +10,11 @@ An *agent* is one learner with its own key, networks, optimiser states, replay b
 of environments. Everything that differs between agents without changing array shapes (learner
 rule, schedule, curriculum, FIFO capacity, noise, discount, seed) is traced data in `AgentSpec`,
 so many seeds and variants train in one compiled program.
+
+With `probe.envs` > 0 (static: packed agents agree on it) every agent also steps its probe pairs
+(`kamma_jax/handover.py`): the evidence of the performance-triggered schedule and curriculum.
+Probe transitions are never stored and draw their randomness from a key folded off the
+iteration's, so a clock-driven agent trains exactly as without probes.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from kamma_jax import curricula, learners, normalization, replay, schedules
+from kamma_jax import curricula, handover, learners, normalization, replay, schedules
 from kamma_jax.config import ExperimentConfig
 from kamma_jax.ddpg import DDPG, AgentState, CoreParams, PolicyParams
 
@@ -75,6 +80,7 @@ class AgentSpec:
     noise_std_max: jax.Array
     obs_norm: jax.Array
     bootstrap_truncation: jax.Array
+    probe_window: jax.Array
     seed: jax.Array
 
     @classmethod
@@ -82,18 +88,20 @@ class AgentSpec:
         f = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
         a = cfg.agent
         mask, embed, project = action_maps(cfg.task.action_dim)
-        return cls(learners.Rule.from_algo(a.algo, a.guide_norm),
+        return cls(learners.Rule.from_algo(a.algo, a.guide_norm, a.expert_q_filter),
                    schedules.Schedule.from_config(cfg.schedule),
                    curricula.Curriculum.from_config(cfg.curriculum),
                    CoreParams.from_config(a, mask, cfg.task.bonus), f(cfg.task.omega_cmd),
                    mask, embed, project, jnp.asarray(a.replay_capacity, jnp.int32),
                    f(a.noise_std), f(max(a.noise_std, a.noise_std_max)), f(a.obs_norm),
-                   f(a.bootstrap_truncation), jnp.asarray(seed, jnp.uint32))
+                   f(a.bootstrap_truncation), jnp.asarray(cfg.probe.window, jnp.int32),
+                   jnp.asarray(seed, jnp.uint32))
 
 
 @struct.dataclass
 class TrainState:
-    """Everything a run needs to continue exactly: networks, replay, envs, keys, counters."""
+    """Everything a run needs to continue exactly: networks, replay, envs, keys, counters,
+    the triggers' state and the probe pairs."""
 
     agent: AgentState
     replay: replay.Replay
@@ -105,6 +113,7 @@ class TrainState:
     ep_true: jax.Array
     ep_shaped: jax.Array
     env_noise: jax.Array
+    adaptive: handover.Adaptive
 
 
 def stack_specs(specs: list[AgentSpec]) -> AgentSpec:
@@ -123,12 +132,15 @@ class Trainer:
     """Builds the jitted `init` and `run_chunk` for one shape-defining configuration.
 
     Agents packed together must share: env parameters, network sizes, batch size, updates per
-    step, env count and the allocated replay size (`allocated`, at least every agent's capacity).
+    step, env count, probe pairs and the allocated replay size (`allocated`, at least every
+    agent's capacity).
     """
 
     def __init__(self, env: TrackingEnv, cfg: ExperimentConfig, allocated: int | None = None):
         self.env, self.cfg = env, cfg
         self.num_envs = cfg.train.num_envs
+        self.probe_pairs = cfg.probe.envs
+        self.episode_steps = cfg.robot.episode_steps
         if env.action_size != 4:
             raise ValueError(f"the trainer drives all four wheels; the env takes "
                              f"{env.action_size} action dimensions (build it with action_dim=4)")
@@ -152,29 +164,67 @@ class Trainer:
         return jax.random.uniform(key, (self.num_envs,), minval=spec.noise_std,
                                   maxval=spec.noise_std_max)
 
-    def _reset_envs(self, spec: AgentSpec, key: jax.Array, step: jax.Array) -> Any:
+    def _reset_envs(self, spec: AgentSpec, key: jax.Array, step: jax.Array,
+                    level: jax.Array, n: int) -> Any:
+        """n envs from rest with commands from the curriculum at `step` / `level`."""
         k_cmd, k_env = jax.random.split(key)
-        speeds = curricula.sample_speeds(spec.curriculum, k_cmd, step, self.num_envs)
+        speeds = curricula.sample_speeds(spec.curriculum, k_cmd, step, n, level)
         commands = jnp.stack([speeds, jnp.full_like(speeds, spec.omega_cmd)], axis=-1)
-        return jax.vmap(self.env.reset_to)(jax.random.split(k_env, self.num_envs), commands)
+        return jax.vmap(self.env.reset_to)(jax.random.split(k_env, n), commands)
+
+    def _init_probes(self, spec: AgentSpec, key: jax.Array) -> handover.Probes | None:
+        """Probe pairs (learner and Controller twins from the same reset), staggered starts."""
+        if not self.probe_pairs:
+            return None
+        envs = self._reset_envs(spec, key, jnp.zeros((), jnp.int32), jnp.zeros(()),
+                                self.probe_pairs)
+        zeros = jnp.zeros(self.probe_pairs)
+        return handover.Probes(envs, envs, handover.start_offsets(
+            self.probe_pairs, self.episode_steps), zeros, zeros)
+
+    def _step_probes(self, spec: AgentSpec, policy: PolicyParams, adaptive: handover.Adaptive,
+                     key: jax.Array, step: jax.Array) -> tuple[handover.Adaptive, dict]:
+        """Step every probe pair once, reset those due, and let the triggers decide."""
+        probes = adaptive.probes
+        a_learner = self.deterministic_action(policy, spec, probes.learner.obs)
+        learner = jax.vmap(self.env.step)(probes.learner, a_learner)
+        controller = jax.vmap(self.env.step)(
+            probes.controller, jax.vmap(self.env.expert_action)(probes.controller.obs))
+        finished, mean_l, mean_c, restart, probes = handover.probe_episodes(
+            probes, learner.metrics["abs_e_v"], controller.metrics["abs_e_v"], learner.done,
+            controller.done)
+        fresh = self._reset_envs(spec, key, step, adaptive.level, self.probe_pairs)
+        probes = probes.replace(learner=_select_rows(restart, fresh, learner),
+                                controller=_select_rows(restart, fresh, controller))
+        adaptive, decided = handover.decide(adaptive.replace(probes=probes), spec.schedule,
+                                            spec.curriculum, spec.probe_window, finished, mean_l,
+                                            mean_c)
+        metrics = {"probe_episodes_finished": finished.sum(),
+                   "probe_error_learner_sum": jnp.sum(jnp.where(finished, mean_l, 0.0)),
+                   "probe_error_controller_sum": jnp.sum(jnp.where(finished, mean_c, 0.0)),
+                   "probe_decisions": decided}
+        return adaptive, metrics
 
     def _init(self, spec: AgentSpec) -> TrainState:
         key = jax.random.PRNGKey(spec.seed)
         key, k_agent, k_env, k_noise = jax.random.split(key, 4)
-        env_state = self._reset_envs(spec, k_env, jnp.zeros((), jnp.int32))
+        env_state = self._reset_envs(spec, k_env, jnp.zeros((), jnp.int32), jnp.zeros(()),
+                                     self.num_envs)
         obs_dim, act_dim = self.env.observation_size, SLOTS
         example = replay.Transition(jnp.zeros(obs_dim), jnp.zeros(act_dim), jnp.zeros(()),
                                     jnp.zeros(obs_dim), jnp.zeros(()), jnp.zeros(()))
         buffer = replay.init(example, self.allocated, spec.capacity)
         zeros = jnp.zeros(self.num_envs)
         i0 = jnp.zeros((), jnp.int32)
+        probes = self._init_probes(spec, jax.random.fold_in(key, 1))
         return TrainState(self.ddpg.init(k_agent), buffer, env_state, key, i0, i0, i0, zeros,
-                          zeros, self._draw_noise(spec, k_noise))
+                          zeros, self._draw_noise(spec, k_noise),
+                          handover.init(spec.schedule, probes))
 
     def _iteration(self, spec: AgentSpec, ts: TrainState) -> tuple[TrainState, dict]:
         """Step every env once by the learner's rule, store, update, reset finished episodes."""
         key, k_noise, k_mask, k_reset, k_upd, k_sigma = jax.random.split(ts.key, 6)
-        p = schedules.expert_weight(spec.schedule, ts.env_steps)
+        p = schedules.current(spec.schedule, ts.env_steps, ts.adaptive.p)
         obs = ts.env_state.obs
         norm = jax.tree.map(lambda n, o: jnp.where(spec.obs_norm > 0, n, o),
                             normalization.update(ts.agent.obs_norm, obs), ts.agent.obs_norm)
@@ -183,7 +233,11 @@ class Trainer:
         noisy = mu + ts.env_noise[:, None] * jax.random.normal(k_noise, mu.shape)
         u_agent = jnp.clip(noisy, 0.0, 1.0) * spec.action_mask
         u_expert = 0.5 * (jax.vmap(self.env.expert_action)(obs) + 1.0) @ spec.project
-        u, expert_acts = learners.act(spec.rule, k_mask, p, u_agent, u_expert)
+        # KAMMA-Q: the critic's verdict, expert against the noise-free learner (once trained).
+        q_expert = self.ddpg.q_value(agent0, obs, u_expert, spec.core)
+        q_learner = self.ddpg.q_value(agent0, obs, mu, spec.core)
+        preferred = (q_expert > q_learner) | (ts.replay.size < self.learning_starts)
+        u, expert_acts = learners.act(spec.rule, k_mask, p, u_agent, u_expert, preferred)
         nxt = jax.vmap(self.env.step)(ts.env_state, 2.0 * (u @ spec.embed) - 1.0)
         r_env = nxt.reward
         r = learners.stored_reward(spec.rule, p, r_env, u, u_agent, u_expert)
@@ -204,22 +258,30 @@ class Trainer:
         done = nxt.done > 0
         ep_true, ep_shaped = ts.ep_true + r_env, ts.ep_shaped + r
         env_steps = ts.env_steps + self.num_envs
-        fresh = self._reset_envs(spec, k_reset, env_steps)
+        adaptive, probe_metrics = ts.adaptive, {}
+        if self.probe_pairs:
+            adaptive, probe_metrics = self._step_probes(
+                spec, agent.policy_params, adaptive, jax.random.fold_in(ts.key, 1), env_steps)
+        cur_state = curricula.state(spec.curriculum, ts.env_steps, ts.adaptive.level)
+        adaptive = handover.track(adaptive, p, schedules.floor(spec.schedule),
+                                  cur_state["curriculum_progress"], ts.episodes)
+        fresh = self._reset_envs(spec, k_reset, env_steps, adaptive.level, self.num_envs)
         torques = nxt.info["torques"].mean(0)
         metrics = {
             "reward_true": r_env.mean(), "reward_shaped": r.mean(), "expert_weight": p,
-            "expert_acted": expert_acts.mean(), "abs_speed_error": nxt.metrics["abs_e_v"].mean(),
+            "expert_acted": expert_acts.mean(), "expert_q_preferred": preferred.mean(),
+            "abs_speed_error": nxt.metrics["abs_e_v"].mean(),
             "episode_return_true_sum": jnp.sum(jnp.where(done, ep_true, 0.0)),
             "episode_return_shaped_sum": jnp.sum(jnp.where(done, ep_shaped, 0.0)),
             "episodes_finished": done.sum(), "ready": ready,
             **{f"torque_{w}": torques[i] for i, w in enumerate(WHEELS)},
-            **losses, **curricula.state(spec.curriculum, ts.env_steps),
+            **losses, **cur_state, **probe_metrics,
         }
         env_noise = jnp.where(done, self._draw_noise(spec, k_sigma), ts.env_noise)
         new = TrainState(agent, buffer, _select_rows(done, fresh, nxt), key, env_steps,
                          ts.episodes + done.sum(), ts.iteration + 1,
                          jnp.where(done, 0.0, ep_true), jnp.where(done, 0.0, ep_shaped),
-                         env_noise)
+                         env_noise, adaptive)
         return new, metrics
 
     def _chunk(self, ts: TrainState, spec: AgentSpec, length: int) -> tuple[TrainState, dict]:
@@ -234,7 +296,9 @@ class Trainer:
 
         start = jnp.full((3,), -1, jnp.int32)
         (ts, first_bad), m = jax.lax.scan(body, (ts, start), None, length=length)
-        sums = ("episode_return_true_sum", "episode_return_shaped_sum", "episodes_finished")
+        sums = ("episode_return_true_sum", "episode_return_shaped_sum", "episodes_finished",
+                "probe_episodes_finished", "probe_error_learner_sum", "probe_error_controller_sum",
+                "probe_decisions")
         ready = m["ready"]
         summary = {}
         for k, v in m.items():
@@ -245,6 +309,14 @@ class Trainer:
             elif k != "ready":
                 summary[k] = v.mean()
         summary["updates_done"] = ready.sum() * self.updates
+        if self.probe_pairs:
+            n = summary["probe_episodes_finished"]
+            for who in ("learner", "controller"):
+                summary[f"probe_error_{who}"] = jnp.where(
+                    n > 0, summary[f"probe_error_{who}_sum"] / jnp.maximum(n, 1), jnp.nan)
+        summary["expert_weight_end"] = m["expert_weight"][-1]
+        summary["handover_episode"] = ts.adaptive.handover_episode
+        summary["curriculum_full_episode"] = ts.adaptive.curriculum_full_episode
         params_finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in
                                            jax.tree.leaves((ts.agent.actor, ts.agent.critic))]))
         summary["first_nonfinite"] = first_bad
