@@ -21,6 +21,9 @@ from flax import struct
 
 from kamma_jax import curricula, schedules
 
+FLOOR_TOLERANCE = 1e-6
+"""p counts as at its floor within this (p_max - k p_step is not exact in float32)."""
+
 
 @struct.dataclass
 class Probes:
@@ -116,6 +119,7 @@ def track(state: Adaptive, p: jax.Array, p_floor: jax.Array, progress: jax.Array
     full progress (`episodes`: training episodes done before this step)."""
     def first(seen: jax.Array, now: jax.Array) -> jax.Array:
         return jnp.where((seen < 0) & now, episodes.astype(jnp.int32), seen)
-    return state.replace(handover_episode=first(state.handover_episode, p <= p_floor),
+    at_floor = p <= p_floor + FLOOR_TOLERANCE
+    return state.replace(handover_episode=first(state.handover_episode, at_floor),
                          curriculum_full_episode=first(state.curriculum_full_episode,
                                                        progress >= 1.0))
