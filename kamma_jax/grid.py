@@ -181,6 +181,7 @@ def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bo
                 "convergence_episode": [ev["convergence_episode"][j] for j in idx],
                 "q_mean_range": [[float(x.min()), float(x.max())] if x.size else None for x in q],
                 "q_mean_final": [float(x[-1]) if x.size else None for x in q],
+                **{k: [first_episode(hist[j], k) for j in idx] for k in HANDOVER_KEYS},
                 "stability": {"per_seed": grades,
                               "grade": max(grades, key=GRADE_ORDER.index)}}
     results["wall_s"] = time.perf_counter() - t0
@@ -189,6 +190,41 @@ def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bo
     write_text(out / "tables.md", tables_md(results, grid.tables))
     plots.grid_figures(results, grid.tables, out)
     return results
+
+
+HANDOVER_KEYS = ("handover_episode", "curriculum_full_episode")
+"""Per seed in results.json: the first training episode at which p reached its floor (the
+expert fully handed over) and the curriculum its full width; None: never (docs/adaptive.md)."""
+
+
+def first_episode(hist: dict[str, np.ndarray], key: str) -> int | None:
+    """The episode a run's last metrics row records under `key`; None if never reached (-1) or
+    not logged (runs from before issue 13)."""
+    values = hist.get(key)
+    if values is None or not values.size or not values[-1] >= 0:
+        return None
+    return int(values[-1])
+
+
+def handover_md(results: dict[str, Any], tables: dict[str, list[str]]) -> str:
+    """Per table, how many seeds handed the expert over and reached the full curriculum, and
+    at which training episode (median over the seeds that did)."""
+    lines = ["## Hand-over", "", "Seeds whose p reached its floor (expert fully handed over) and "
+             "whose curriculum reached its full width, with the median training episode at "
+             "which they did (— none did).", "",
+             "| Method | Handed over | Episode (median) | Full curriculum | Episode (median) |",
+             "|---|---|---|---|---|"]
+    for names in tables.values():
+        for n in names:
+            r = results["variants"].get(n, {})
+            if n == CONTROLLER or HANDOVER_KEYS[0] not in r:
+                continue
+            cells = []
+            for k in HANDOVER_KEYS:
+                eps = [e for e in r[k] if e is not None]
+                cells += [f"{len(eps)}/{len(r[k])}", f"{np.median(eps):.0f}" if eps else "—"]
+            lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    return "\n".join(lines + [""])
 
 
 def device_summary() -> dict[str, Any]:
@@ -259,6 +295,8 @@ def tables_md(results: dict[str, Any], tables: dict[str, list[str]], reps: int =
             else:
                 lines.append(_row(n, results["variants"][n], bound, ctrl, intervals, reps))
         lines.append("")
+    if any(HANDOVER_KEYS[0] in r for r in results["variants"].values()):
+        lines.append(handover_md(results, tables))
     return "\n".join(lines)
 
 

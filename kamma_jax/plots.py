@@ -1,4 +1,5 @@
-"""Figures of a grid's results: error and smoothness against speed, torque and reward curves."""
+"""Figures of a grid's results: error and smoothness against speed, torque and reward curves,
+expert probability and curriculum progress against episodes."""
 
 from __future__ import annotations
 
@@ -69,6 +70,34 @@ def training_curves(results: dict[str, Any], out: Path, names: list[str], path: 
     plt.close(fig)
 
 
+def handover_curves(results: dict[str, Any], out: Path, names: list[str], path: Path) -> None:
+    """Expert probability p (chunk mean) and curriculum progress against training episodes:
+    mean per variant (thick), each seed (thin)."""
+    names = _learners(names)
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    for i, n in enumerate(names):
+        r = results["variants"][n]
+        hist = history(out / r["run_dir"] / "metrics.csv", max(r["agents"]) + 1)
+        mine = [hist[j] for j in r["agents"]]
+        x = mine[0]["episodes"]
+        for ax, key in zip(axes, ("expert_weight", "curriculum_progress"), strict=True):
+            if key not in mine[0]:
+                continue
+            ys = np.array([h[key] for h in mine])
+            for y in ys:
+                ax.plot(x, y, color=f"C{i}", alpha=0.25, lw=0.8)
+            ax.plot(x, ys.mean(0), color=f"C{i}", lw=2, label=n)
+    axes[0].set_ylabel("expert probability p")
+    axes[1].set_ylabel("curriculum progress")
+    axes[1].set_xlabel("training episodes (all envs)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def grid_figures(results: dict[str, Any], tables: dict[str, list[str]], out: Path) -> list[Path]:
     """All PNGs of a grid: per table, error and smoothness curves; torque and reward curves."""
     made = []
@@ -82,4 +111,7 @@ def grid_figures(results: dict[str, Any], tables: dict[str, list[str]], out: Pat
             p = out / f"table{tag}_{kind}_training.png"
             training_curves(results, out, names, p, kind)
             made.append(p)
+        p = out / f"table{tag}_handover.png"
+        handover_curves(results, out, names, p)
+        made.append(p)
     return made

@@ -56,10 +56,11 @@ def test_full_torque_bound_never_above_the_controller(env):
 def test_grid_writes_every_file(tiny_grid):
     for name in ("results.json", "tables.md", "table5_2_tracking_error.png",
                  "table5_2_smoothness.png", "table5_2_torque_training.png",
-                 "table5_2_reward_training.png"):
+                 "table5_2_reward_training.png", "table5_2_handover.png"):
         assert (tiny_grid / name).is_file() and (tiny_grid / name).stat().st_size > 100, name
     tables = (tiny_grid / "tables.md").read_text()
     assert "| kamma |" in tables and "| kamma-il |" in tables and "| Controller |" in tables
+    assert "## Hand-over" in tables and "| kamma | 0/1 | — | 1/1 | 0 |" in tables
 
 
 def test_eval_json_schema(tiny_grid):
@@ -76,6 +77,9 @@ def test_eval_json_schema(tiny_grid):
     assert set(ev["stability"]) >= {"per_seed", "grade", "rule"}
     res = json.loads((tiny_grid / "results.json").read_text())
     assert set(res["variants"]) == {"kamma", "kamma-il"}
+    # p = 1 - t/300k never reaches 0 in 8 episodes; no curriculum is at full width from the start.
+    assert res["variants"]["kamma"]["handover_episode"] == [None]
+    assert res["variants"]["kamma"]["curriculum_full_episode"] == [0]
 
 
 def test_notebook_executes(tiny_grid):
