@@ -264,7 +264,11 @@ def test_triggered_agent_hands_over_and_widens_on_its_probes(mixed):
 def test_resume_from_a_checkpoint_with_probes_is_exact(mixed):
     trainer, specs, state, _, _, mngr = mixed
     restored = checkpointing.restore(mngr, 1, trainer.init(specs))
+    # As host arrays, so the jitted chunk sees uncommitted inputs, as after init: no recompile.
+    restored = jax.tree.map(jnp.asarray, jax.device_get(restored))
+    sizes = trainer.run_chunk._cache_size()
     resumed, _ = trainer.run_chunk(restored, specs, CHUNK)
+    assert trainer.run_chunk._cache_size() == sizes
     for a, b in zip(leaves(resumed), leaves(state), strict=True):
         np.testing.assert_array_equal(a, b)
 
