@@ -93,8 +93,9 @@ def restore(mngr: ocp.CheckpointManager, step: int, template: TrainState) -> Tra
             out = mngr.restore(step, args=ocp.args.Composite(**args))
     except Exception as err:
         raise CheckpointError(
-            f"checkpoint {step} in {mngr.directory} is incomplete or corrupt ({type(err).__name__}:"
-            f" {one_line(err)}); delete that step's folder to fall back to an earlier one") from err
+            f"checkpoint {step} in {mngr.directory} is incomplete, corrupt or from another kamma_jax "
+            f"version ({type(err).__name__}: {one_line(err)}); delete that step's folder to fall back to an "
+            "earlier one") from err
     state = _unflat(template.replace(replay=template.replay.replace(data=None)), out["state"])
     if has_replay:
         data = _unflat(template.replay.data, out["replay"])

@@ -120,7 +120,7 @@ def test_truncated_checkpoint_gives_a_clear_error(reference, tmp_path):
                    key=lambda p: p.stat().st_size if p.is_file() else -1)
     victim = files[-1]
     victim.write_bytes(victim.read_bytes()[: victim.stat().st_size // 2])
-    with pytest.raises(CheckpointError, match="incomplete or corrupt"):
+    with pytest.raises(CheckpointError, match="incomplete, corrupt or from another kamma_jax version"):
         load_run(run_dir)
 
 
@@ -248,7 +248,8 @@ def test_corrupt_checkpoint_is_one_line_and_deleting_it_falls_back(short_referen
     out = run("--resume", str(run_dir))
     assert out.returncode == 2 and "Traceback" not in out.stderr
     last = out.stderr.splitlines()[-1]
-    assert last.startswith(f"error: checkpoint 8 in {run_dir}/checkpoints is incomplete or corrupt (")
+    assert last.startswith(f"error: checkpoint 8 in {run_dir}/checkpoints is incomplete, corrupt or "
+                           "from another kamma_jax version (")
     assert last.endswith("); delete that step's folder to fall back to an earlier one")
     assert out.stderr.count("\n") == 2  # the run's one start-up line, then the error
     shutil.rmtree(run_dir / "checkpoints" / "8")
