@@ -58,6 +58,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--overwrite", action="store_true",
                     help="replace an existing run in --run-dir")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from kamma_jax import distributed
+
+    distributed.add_flags(ap)
     return ap
 
 
@@ -102,9 +105,11 @@ def done_line(run_dir: Path, summary: dict[str, Any]) -> str:
 
 
 def _main(argv: list[str] | None) -> int:
+    from kamma_jax import distributed
     from kamma_jax.errors import EXIT_DIVERGED, reading_input
 
     args = parser().parse_args(argv)
+    distributed.initialize(args)
     with reading_input():
         cfg = resolve(args)
     from kamma_jax import packs, runner  # builds on JAX and MuJoCo: only once the config is valid
@@ -116,7 +121,8 @@ def _main(argv: list[str] | None) -> int:
     except runner.DivergenceError as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_DIVERGED
-    print(done_line(run_dir, summary))
+    if distributed.primary():
+        print(done_line(run_dir, summary))
     return 0
 
 

@@ -112,8 +112,11 @@ class SkidSteerEnv(Env):
         self.randomization = randomization or Randomization()
         self.mj_model = mj_model(self.robot)
         self._chassis = self.mj_model.body("chassis").id
-        self.sys = mjx.put_model(self.mj_model)
-        self._init_data = mjx.make_data(self.mj_model)
+        # This process's device: mjx's default, jax.devices()[0], is process 0's under
+        # jax.distributed, and a program cannot close over another process's arrays.
+        device = jax.local_devices()[0]
+        self.sys = mjx.put_model(self.mj_model, device=device)
+        self._init_data = mjx.make_data(self.mj_model, device=device)
 
     @property
     def observation_size(self) -> int:

@@ -1,4 +1,9 @@
-"""Orbax checkpoints of the whole training state, written atomically, the last K kept."""
+"""Orbax checkpoints of the whole training state, written atomically, the last K kept.
+
+Under jax.distributed every process writes its own agents' shards into the same checkpoint
+(orbax multi-process: one folder per step, `ocdbt.process_I/` per process, process 0 writes the
+metadata and commits); any process count, one included, restores it.
+"""
 
 from __future__ import annotations
 
@@ -45,8 +50,9 @@ def _split(state: TrainState, with_replay: bool) -> dict[str, Any]:
 
 def save(mngr: ocp.CheckpointManager, step: int, state: TrainState, meta: dict[str, Any],
          with_replay: bool) -> None:
-    """Write `state` (optionally without the replay items) and JSON metadata under `step`."""
-    items = _split(jax.device_get(state), with_replay)
+    """Write `state` (optionally without the replay items) and JSON metadata under `step`; every
+    process calls it with the global (agent-sharded) state, one process with host copies."""
+    items = _split(state if jax.process_count() > 1 else jax.device_get(state), with_replay)
     args = {k: ocp.args.StandardSave(v) for k, v in items.items()}
     args["meta"] = ocp.args.JsonSave(meta)
     absl_log = logging.getLogger("absl")  # orbax logs a failed write's traceback from its thread
@@ -63,10 +69,11 @@ def save(mngr: ocp.CheckpointManager, step: int, state: TrainState, meta: dict[s
 
 
 def latest_step(directory: Path) -> int | None:
-    """Latest complete checkpoint step under `directory`, or None."""
+    """Latest complete checkpoint step under `directory`, or None (read from the folder alone:
+    no manager, so no wait for other processes)."""
     if not Path(directory).is_dir():
         return None
-    return manager(directory, 1).latest_step()
+    return max(ocp.path.step.checkpoint_steps(Path(directory).absolute()), default=None)
 
 
 def read_meta(mngr: ocp.CheckpointManager, step: int) -> dict[str, Any]:

@@ -11,10 +11,13 @@ import argparse
 import contextlib
 import os
 import sys
+import traceback
 from collections.abc import Callable, Iterator
 from typing import NoReturn
 
 EXIT_DIVERGED = 1
+EXIT_FAILED = 1
+"""A bug's traceback in one of several processes (one process keeps Python's own exit)."""
 EXIT_USER_ERROR = 2
 EXIT_INTERRUPTED = 130
 
@@ -50,7 +53,8 @@ def reading_input() -> Iterator[None]:
 
 def run_command(main: Callable[[], int]) -> int:
     """Run a command's `main`: a UserError prints `error: ...` and gives status 2, Ctrl-C or
-    SIGTERM gives 130 with the interruption's message; other exceptions keep their traceback."""
+    SIGTERM gives 130 with the interruption's message; other exceptions keep their traceback
+    (under jax.distributed printed, status 1)."""
     try:
         return main()
     except UserError as err:
@@ -59,6 +63,19 @@ def run_command(main: Callable[[], int]) -> int:
     except KeyboardInterrupt as stop:
         print(str(stop) or "interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except Exception:
+        if not _distributed():
+            raise
+        # One of several processes: leave at once (through `finish`) rather than wait minutes in
+        # jax's shutdown barrier for the others, which wait for this one in their next collective.
+        traceback.print_exc()
+        return EXIT_FAILED
+
+
+def _distributed() -> bool:
+    """Whether this process is one of several under jax.distributed (without importing JAX)."""
+    jax = sys.modules.get("jax")
+    return jax is not None and jax.distributed.is_initialized()
 
 
 def finish(code: int) -> NoReturn:

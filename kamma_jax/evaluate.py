@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs import episode_from_rest, full_torque_bound
+from kamma_jax import distributed
 from kamma_jax.errors import ArgumentParser, finish, run_command
 from kamma_jax.packs import LoadedRun, load_run
 from kamma_jax.rundir import RunDir, write_json
@@ -89,7 +90,7 @@ def agent_rows(env: Any, act: Callable[[Any, jax.Array], jax.Array], params: Any
     def run(params):
         return jax.vmap(lambda p: rollout(env, lambda o: act(p, o), cmds, steps))(params)
 
-    speeds, torques = run(params)
+    speeds, torques = distributed.gather(run(params))  # each process rolls out its own agents
     return episode_metrics(np.asarray(speeds), np.asarray(torques), np.asarray(cmds)[None],
                            env.dt) | {"speeds": np.asarray(speeds)}
 
@@ -127,7 +128,7 @@ GRADE_ORDER = ("stable", "late", "unstable")
 
 def evaluate_run(run_dir: str | Path, run: LoadedRun | None = None) -> dict[str, Any]:
     """Evaluate a run directory (its latest checkpoint, or the in-memory `run` the trainer just
-    finished) and write eval.json there."""
+    finished) and write eval.json there (process 0 of several, after gathering every agent)."""
     run = run or load_run(run_dir)
     env, trainer, params, specs, history = (run.env, run.trainer, run.policy_params, run.specs,
                                             run.history)
@@ -138,7 +139,7 @@ def evaluate_run(run_dir: str | Path, run: LoadedRun | None = None) -> dict[str,
     n = len(run.labels)
     out: dict[str, Any] = {"commands": ramp_commands(), "run": run.cfg.name,
                            "iterations": run.iterations,
-                           "labels": run.labels, "seeds": [int(s) for s in np.asarray(specs.seed)]}
+                           "labels": run.labels, "seeds": [int(s) for s in distributed.gather(specs.seed)]}
     for key in METRICS:
         out[key] = rows[key]
     # The Controller is deterministic: the same 50 values stand for every seed.
@@ -154,7 +155,8 @@ def evaluate_run(run_dir: str | Path, run: LoadedRun | None = None) -> dict[str,
     out["summary"] = {k: {"mean": float(np.nanmean(out[k])), "std": float(np.nanstd(out[k]))}
                       for k in METRICS}
     payload = _jsonable(out)
-    write_json(RunDir(run_dir).eval, payload)
+    if distributed.primary():
+        write_json(RunDir(run_dir).eval, payload)
     return payload
 
 

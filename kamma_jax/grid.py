@@ -20,7 +20,7 @@ import numpy as np
 import yaml
 
 from kamma_jax import config as C
-from kamma_jax import stats
+from kamma_jax import distributed, stats
 from kamma_jax.errors import (
     EXIT_DIVERGED,
     ArgumentParser,
@@ -185,9 +185,10 @@ def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bo
                               "grade": max(grades, key=GRADE_ORDER.index)}}
     results["wall_s"] = time.perf_counter() - t0
     results["device"] = device_summary()
-    write_text(out / "results.json", json.dumps(_jsonable(results), indent=1))
-    write_text(out / "tables.md", tables_md(results, grid.tables))
-    plots.grid_figures(results, grid.tables, out)
+    if distributed.primary():  # every process holds the same results: one writes them
+        write_text(out / "results.json", json.dumps(_jsonable(results), indent=1))
+        write_text(out / "tables.md", tables_md(results, grid.tables))
+        plots.grid_figures(results, grid.tables, out)
     return results
 
 
@@ -281,7 +282,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="train everything again (default: continue the runs already in --out and "
                          "reuse the finished ones)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars")
+    distributed.add_flags(ap)
     args = ap.parse_args(argv)
+    distributed.initialize(args)
     if args.max_agents is not None and args.max_agents <= 0:
         raise UserError(f"--max-agents must be positive, got {args.max_agents}")
     with reading_input():
@@ -295,6 +298,8 @@ def main(argv: list[str] | None = None) -> int:
     except DivergenceError as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_DIVERGED
+    if not distributed.primary():  # the same results: process 0 prints them
+        return 0
     print((Path(args.out) / "tables.md").read_text())
     print(f"grid wall time {res['wall_s']:.1f} s; packs: " + "; ".join(
         f"{'+'.join(p['variants'])}: {p['agents']} agents, compile {p['compile_s']:.1f} s, "

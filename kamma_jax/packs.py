@@ -82,11 +82,16 @@ def build_pack(variants: list[Variant]) -> Pack:
 
 
 def agent_mesh(num_agents: int) -> Mesh | None:
-    """A 1-D mesh over all devices (all hosts under jax.distributed) for the agent axis, or None
-    on one device or when the agents do not split evenly over the devices."""
+    """A 1-D mesh over all devices (all processes' under jax.distributed) for the agent axis, or
+    None on one device or when the agents do not split evenly over one process's devices (then
+    they all run on the first); several processes refuse agents that do not split evenly."""
     devices = jax.devices()
     if len(devices) == 1:
         return None
+    if num_agents % len(devices) and jax.process_count() > 1:
+        raise UserError(f"{num_agents} agents do not split evenly over the {len(devices)} devices "
+                        f"of {jax.process_count()} processes; train a multiple of "
+                        f"{len(devices)} agents (e.g. --seeds) or start fewer processes")
     if num_agents % len(devices):
         tqdm.write(f"note: {num_agents} agents do not split evenly over {len(devices)} devices; "
                    "running on the first device only")

@@ -16,7 +16,7 @@ import jax
 import numpy as np
 from tqdm import tqdm
 
-from kamma_jax import checkpointing
+from kamma_jax import checkpointing, distributed
 from kamma_jax import config as C
 from kamma_jax.errors import UserError, one_line
 from kamma_jax.evaluate import evaluate_run
@@ -37,8 +37,9 @@ class Stopped(KeyboardInterrupt):
 
 
 def say(message: str) -> None:
-    """A status line on stderr that does not break the progress bar."""
-    tqdm.write(message, file=sys.stderr)
+    """A status line on stderr that does not break the progress bar (process 0 only)."""
+    if distributed.primary():
+        tqdm.write(message, file=sys.stderr)
 
 
 class StopFlag:
@@ -132,6 +133,8 @@ def train(variants: list[Variant], run_dir: str | Path, resume: bool = False, ov
     """
     run = RunDir(run_dir)
     again = resume_command or f"python train.py --resume {run.root}"
+    if distributed.count() > 1:
+        again += f" (as {distributed.count()} processes again)"
     with StopFlag() as stop:
         try:
             return _train(variants, run, resume, overwrite, progress, stop, again)
@@ -162,22 +165,18 @@ def _train(variants: list[Variant], run: RunDir, resume: bool, overwrite: bool, 
     elif run.is_run() and not overwrite:
         raise UserError(f"{run.root} already holds a run; pass --resume {run.root} to continue it "
                         "or --overwrite to replace it")
-    elif overwrite and run.root.exists():
-        shutil.rmtree(run.root)
+    mesh = agent_mesh(sum(len(v.seeds) for v in variants))
+    distributed.barrier("run directory checked")  # before process 0 changes what others read
     t_session = time.perf_counter()
-    try:
-        run.root.mkdir(parents=True, exist_ok=True)
-        write_variants(run, variants)
-        run.summary.unlink(missing_ok=True)  # from a shorter horizon: the run is not finished
-    except OSError as err:
-        raise UserError(f"cannot write the run directory {run.root}: {one_line(err)}") from None
+    if distributed.primary():
+        _write_start(run, variants, overwrite)
+    distributed.barrier("run directory written")
 
     pack = build_pack(variants)
     cfg = pack.cfg
     L = cfg.chunk_iterations
     n_chunks = cfg.total_iterations // L
     agents = len(pack.labels)
-    mesh = agent_mesh(agents)
     pack.specs = shard_agents(pack.specs, mesh)
     mngr = checkpointing.manager(run.checkpoints, cfg.train.keep_checkpoints)
     start = mngr.latest_step() or 0
@@ -223,8 +222,22 @@ def _train(variants: list[Variant], run: RunDir, resume: bool, overwrite: bool, 
                              cfg.total_iterations)
         summary["eval"] = evaluate_run(run.root, finished)["summary"]
         say(f"evaluated in {time.perf_counter() - t0:.1f} s")
-    write_json(run.summary, summary)  # last: its presence marks the run finished
+    if distributed.primary():
+        write_json(run.summary, summary)  # last: its presence marks the run finished
+    distributed.barrier("run finished")  # the others may now read eval.json and summary.json
     return summary
+
+
+def _write_start(run: RunDir, variants: list[Variant], overwrite: bool) -> None:
+    """Start (or restart) the run directory: replaced with `overwrite`, variants written."""
+    try:
+        if overwrite and run.root.exists():
+            shutil.rmtree(run.root)
+        run.root.mkdir(parents=True, exist_ok=True)
+        write_variants(run, variants)
+        run.summary.unlink(missing_ok=True)  # from a shorter horizon: the run is not finished
+    except OSError as err:
+        raise UserError(f"cannot write the run directory {run.root}: {one_line(err)}") from None
 
 
 def _loop(pack: Pack, run: RunDir, state: TrainState, compiled: Any, mngr: Any, start: int,
@@ -235,14 +248,16 @@ def _loop(pack: Pack, run: RunDir, state: TrainState, compiled: Any, mngr: Any, 
     cfg = pack.cfg
     L = cfg.chunk_iterations
     env_steps_per_chunk = len(pack.labels) * cfg.train.num_envs * L
-    log = MetricsLog(run.root, pack.labels, start)
-    bar = tqdm(total=n_chunks, initial=start, unit="chunk", disable=not progress,
+    log = MetricsLog(run.root, pack.labels, start) if distributed.primary() else None
+    bar = tqdm(total=n_chunks, initial=start, unit="chunk",
+               disable=not progress or not distributed.primary(),
                desc=f"{cfg.name} x{len(pack.labels)}", dynamic_ncols=True)
     try:
         for chunk in range(start, n_chunks):
             t0 = time.perf_counter()
             new_state, summary = compiled(state, pack.specs)
-            summary = jax.device_get(summary)
+            summary = distributed.gather(summary)
+            stopping = distributed.any_process(stop.signum is not None)
             dt = time.perf_counter() - t0
             train_s += dt
             problem = _divergence(summary, pack.labels, chunk * L, L)
@@ -252,18 +267,19 @@ def _loop(pack: Pack, run: RunDir, state: TrainState, compiled: Any, mngr: Any, 
                         if last is not None else "no checkpoint was written before it")
                 raise DivergenceError(f"training diverged: {problem}; {keep}")
             state = shard_agents(new_state, mesh)  # a no-op but for zero-size MJX fields
-            log.write(chunk + 1, summary, {"wall_s": round(dt, 4),
-                                           "env_steps_per_s": env_steps_per_chunk / dt})
+            if log:
+                log.write(chunk + 1, summary, {"wall_s": round(dt, 4),
+                                               "env_steps_per_s": env_steps_per_chunk / dt})
             bar.set_postfix({"env steps/s": f"{env_steps_per_chunk / dt:,.0f}",
                              "reward": f"{np.mean(summary['reward_true']):.2f}",
                              "expert p": f"{np.mean(summary['expert_weight']):.2f}"})
             bar.update(1)
             done = chunk + 1 == n_chunks
-            if done or stop.signum is not None or (chunk + 1) % cfg.train.checkpoint_every == 0:
+            if done or stopping or (chunk + 1) % cfg.train.checkpoint_every == 0:
                 checkpointing.save(mngr, chunk + 1, state, {
                     "chunk": chunk + 1, "iteration": (chunk + 1) * L, "labels": pack.labels,
                     "train_s": train_s, **meta}, cfg.train.checkpoint_replay)
-            if stop.signum is not None and not done:
+            if stopping and not done:
                 raise Stopped(f"stopped after chunk {chunk + 1}/{n_chunks}; checkpoint written. "
                               f"Resume with: {again}")
     except checkpointing.CheckpointError as err:
@@ -272,7 +288,8 @@ def _loop(pack: Pack, run: RunDir, state: TrainState, compiled: Any, mngr: Any, 
                         f"{again} (continues from checkpoint {last or 0})") from None
     finally:
         bar.close()
-        log.close()
+        if log:
+            log.close()
     return state, train_s
 
 
@@ -335,21 +352,26 @@ def _summary(run: RunDir, pack: Pack, train_s: float, compile_s: float | None, s
                             if train_s else None),
         "sessions": sessions, "wall_s_this_session": time.perf_counter() - t_session,
         "device": str(jax.devices()[0].device_kind), "devices": jax.device_count(),
+        "processes": distributed.count(),
         "sharded_over_devices": sharded, "final": final,
     }
 
 
 def save_policy(run: RunDir, state: TrainState, pack: Pack) -> None:
-    """The final policies (stacked over agents) and what is needed to use them."""
+    """The final policies (stacked over agents) and what is needed to use them; with several
+    processes all call it with the gathered policies and process 0 writes them."""
     import orbax.checkpoint as ocp
 
     ckpt = ocp.StandardCheckpointer()
-    ckpt.save(run.policy.absolute(), jax.device_get(state.agent.policy_params), force=True)
+    ckpt.save(run.policy.absolute(), distributed.gather(state.agent.policy_params), force=True)
     ckpt.wait_until_finished()
+    masks = distributed.gather(pack.specs.action_mask)
+    if not distributed.primary():
+        return
     write_json(run.policy_info, {
         "load": f"kamma_jax.policy.load({str(run.root)!r}, agent=i) -> .act(obs) gives the four "
                 "wheel torques in N m",
         "labels": pack.labels, "hidden": list(pack.cfg.agent.hidden),
-        "action_dims": [int(m.sum()) for m in np.asarray(pack.specs.action_mask)],
+        "action_dims": [int(m.sum()) for m in masks],
         "observation": "v_cmd, omega_cmd, e_v, e_omega, a_v, a_omega",
         "torques": "fl, rl, fr, rr in N m, within [robot.torque_min, robot.torque_max]"})
