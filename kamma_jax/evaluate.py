@@ -22,6 +22,7 @@ from kamma_jax import distributed
 from kamma_jax.errors import ArgumentParser, finish, run_command
 from kamma_jax.packs import LoadedRun, load_run
 from kamma_jax.rundir import RunDir, write_json
+from kamma_jax.trainer import agent_map
 
 RAMP = (1.0, 2.0, 50)
 """Evaluation commands: linspace(1.0, 2.0, 50) m/s, yaw rate 0."""
@@ -85,10 +86,11 @@ def agent_rows(env: Any, act: Callable[[Any, jax.Array], jax.Array], params: Any
                steps: int) -> dict[str, np.ndarray]:
     """Per-agent, per-episode metrics (agents, 50) for stacked `params`; `act(p, obs)` -> action."""
     cmds = jnp.asarray(ramp_commands(), jnp.float32)
+    mesh = getattr(getattr(jax.tree.leaves(params)[0], "sharding", None), "mesh", None)
 
     @jax.jit
     def run(params):
-        return jax.vmap(lambda p: rollout(env, lambda o: act(p, o), cmds, steps))(params)
+        return agent_map(lambda p: rollout(env, lambda o: act(p, o), cmds, steps), mesh)(params)
 
     speeds, torques = distributed.gather(run(params))  # each process rolls out its own agents
     return episode_metrics(np.asarray(speeds), np.asarray(torques), np.asarray(cmds)[None],

@@ -134,7 +134,7 @@ def train(variants: list[Variant], run_dir: str | Path, resume: bool = False, ov
     run = RunDir(run_dir)
     again = resume_command or f"python train.py --resume {run.root}"
     if distributed.count() > 1:
-        again += f" (as {distributed.count()} processes again)"
+        again += f" (with {distributed.count()} processes)"
     with StopFlag() as stop:
         try:
             return _train(variants, run, resume, overwrite, progress, stop, again)
@@ -192,7 +192,7 @@ def _train(variants: list[Variant], run: RunDir, resume: bool, overwrite: bool, 
         stop.phase = "while compiling"
         say("compiling the training program (tens of seconds on a CPU)…")
         t0 = time.perf_counter()
-        compiled = pack.trainer.run_chunk.lower(state, pack.specs, L).compile()
+        compiled = pack.trainer.chunk_program(mesh).lower(state, pack.specs, L).compile()
         compile_s = time.perf_counter() - t0
         say(f"compiled in {compile_s:.1f} s")
         stop.phase = "while training"

@@ -14,11 +14,13 @@ so many seeds and variants train in one compiled program.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Protocol
 
 import jax
 import jax.numpy as jnp
 from flax import struct
+from jax.sharding import Mesh, PartitionSpec
 
 from kamma_jax import curricula, learners, normalization, replay, schedules
 from kamma_jax.config import ExperimentConfig
@@ -112,6 +114,19 @@ def stack_specs(specs: list[AgentSpec]) -> AgentSpec:
     return jax.tree.map(lambda *xs: jnp.stack(xs), *specs)
 
 
+def agent_map(fn: Callable[..., Any], mesh: Mesh | None) -> Callable[..., Any]:
+    """`vmap(fn)` over the leading agent axis of every argument; over a mesh of devices each
+    device runs its own agents as a program of their own (shard_map), so nothing communicates:
+    a plain jit over sharded agents would all-reduce the physics solver's batched loop condition
+    across devices on every solver iteration (the results are the same, the waiting is not)."""
+    batched = jax.vmap(fn)
+    if mesh is None:
+        return batched
+    agents = PartitionSpec("agents")
+    # check_vma off: mjx's solver returns an axis-invariant constant from one branch of a cond
+    return jax.shard_map(batched, mesh=mesh, in_specs=agents, out_specs=agents, check_vma=False)
+
+
 def _select_rows(done: jax.Array, fresh: Any, old: Any) -> Any:
     """Per env, the fresh value where `done`, else the old one."""
     def pick(f, o):
@@ -140,6 +155,14 @@ class Trainer:
         self.init = jax.jit(jax.vmap(self._init))
         self.run_chunk = jax.jit(jax.vmap(self._chunk, in_axes=(0, 0, None)),
                                  static_argnums=2, donate_argnums=0)
+
+    def chunk_program(self, mesh: Mesh | None) -> Callable[..., Any]:
+        """`run_chunk`, or for agents sharded over `mesh` the same chunk run per device."""
+        if mesh is None:
+            return self.run_chunk
+        return jax.jit(lambda ts, spec, length: agent_map(
+            lambda t, s: self._chunk(t, s, length), mesh)(ts, spec),
+            static_argnums=2, donate_argnums=0)
 
     def deterministic_action(self, params: PolicyParams, spec: AgentSpec,
                              obs: jax.Array) -> jax.Array:

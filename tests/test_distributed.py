@@ -1,0 +1,98 @@
+"""train.py as two local processes under jax.distributed (kamma_jax.launch, CPU, gloo): the same
+agents as one process, a stop by SIGTERM that resumes exactly, uneven agents refused."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from kamma_jax.evaluate import agent_rows
+from kamma_jax.trainer import AgentSpec, stack_specs
+from tests.conftest import TINY
+from tests.test_reliability import assert_same_policy, metrics, wait_for_checkpoint
+
+ROOT = Path(__file__).resolve().parent.parent
+TWO = {**TINY, "name": "tiny", "train": {**TINY["train"], "num_seeds": 2, "episodes": 4}}
+"""Two agents (seeds 20, 21), 4 chunks of 25 iterations, a checkpoint after every chunk."""
+
+
+def launch(*args: str) -> list[str]:
+    return [sys.executable, "-m", "kamma_jax.launch", "--processes", "2", "--", "train.py",
+            "--no-progress", *args]
+
+
+def config(tmp: Path, name: str, **train: object) -> Path:
+    path = tmp / f"{name}.yaml"
+    path.write_text(yaml.safe_dump({**TWO, "train": {**TWO["train"], **train}}))
+    return path
+
+
+@pytest.fixture(scope="module")
+def two_process_run(tmp_path_factory) -> Path:
+    """TWO trained and evaluated by two processes, one agent each."""
+    tmp = tmp_path_factory.mktemp("dist")
+    out = subprocess.run(launch("--config", str(config(tmp, "eval", evaluate=True)),
+                                "--run-dir", str(tmp / "run")),
+                         cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith(f"done: {tmp / 'run'} — ")  # printed once, by process 0
+    return tmp / "run"
+
+
+def test_two_processes_give_the_one_process_agents(two_process_run, tiny_trainer, tiny_cfg):
+    summary = json.loads((two_process_run / "summary.json").read_text())
+    assert (summary["processes"], summary["devices"], summary["sharded_over_devices"]) == (2, 2, True)
+    assert summary["labels"] == ["tiny/seed20", "tiny/seed21"]
+    assert [r["agent"] for r in metrics(two_process_run)] == ["0", "1"] * 4  # one log, both agents
+
+    specs = stack_specs([AgentSpec.from_config(tiny_cfg, s) for s in (20, 21)])
+    state = tiny_trainer.init(specs)
+    for _ in range(4):
+        state, _ = tiny_trainer.run_chunk(state, specs, 25)
+    ev = json.loads((two_process_run / "eval.json").read_text())
+    one = agent_rows(tiny_trainer.env, lambda p, o: tiny_trainer.deterministic_action(*p, o),
+                     (state.agent.policy_params, specs), tiny_cfg.robot.episode_steps)
+    # Not bit for bit: each process's CPU device has its own thread pool, so float sums are
+    # ordered differently (as with two devices of one process, tests/test_sharding.py), and the
+    # yaw rate's ~1e-7 rad/s of noise steers the yaw-input weights differently; what the agents
+    # do agrees to the tolerance that test uses for actions.
+    np.testing.assert_allclose(np.mean(ev["tracking_error"], axis=1),
+                               one["tracking_error"].mean(axis=1), atol=2e-3)
+    assert not np.allclose(*ev["tracking_error"])  # two different agents, one per process
+
+
+def test_sigterm_stops_both_processes_and_resume_continues_exactly(two_process_run, tmp_path):
+    run_dir = tmp_path / "stopped"
+    proc = subprocess.Popen(launch("--config", str(config(tmp_path, "stop")),
+                                   "--run-dir", str(run_dir)),
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for_checkpoint(run_dir, proc)
+    proc.send_signal(signal.SIGTERM)  # to the launcher, which forwards it to both processes
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err
+    assert (f"checkpoint written. Resume with: python train.py --resume {run_dir} (with 2 "
+            "processes)") in err
+    assert not (run_dir / "policy").exists()
+    out = subprocess.run(launch("--resume", str(run_dir)), cwd=ROOT, capture_output=True,
+                         text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    # The same two processes, the same programs: the stopped and resumed run ends bit-identical.
+    assert_same_policy(run_dir, two_process_run)
+    assert metrics(run_dir) == metrics(two_process_run)
+
+
+def test_agents_that_do_not_split_over_the_processes_are_refused(tmp_path):
+    out = subprocess.run(launch("--config", str(config(tmp_path, "three", num_seeds=3)),
+                                "--run-dir", str(tmp_path / "run")),
+                         cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 2
+    assert ("error: 3 agents do not split evenly over the 2 devices of 2 processes; train a "
+            "multiple of 2 agents (e.g. --seeds) or start fewer processes\n") in out.stderr
+    assert not (tmp_path / "run").exists()
