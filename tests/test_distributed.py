@@ -42,7 +42,8 @@ def two_process_run(tmp_path_factory) -> Path:
                                 "--run-dir", str(tmp / "run")),
                          cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.startswith(f"done: {tmp / 'run'} — ")  # printed once, by process 0
+    done = [line for line in out.stdout.splitlines() if line.startswith("done: ")]
+    assert len(done) == 1 and done[0].startswith(f"done: {tmp / 'run'} — ")  # by process 0
     return tmp / "run"
 
 
