@@ -97,3 +97,19 @@ def test_agents_that_do_not_split_over_the_processes_are_refused(tmp_path):
     assert ("error: 3 agents do not split evenly over the 2 devices of 2 processes; train a "
             "multiple of 2 agents (e.g. --seeds) or start fewer processes\n") in out.stderr
     assert not (tmp_path / "run").exists()
+
+
+def test_launcher_flags_go_together(capsys, monkeypatch):
+    import train
+    from tests.test_command_lines import command
+
+    for var in ("JAX_COORDINATOR_ADDRESS", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID",
+                "SLURM_STEP_NODELIST"):
+        monkeypatch.delenv(var, raising=False)
+    assert command(train.main, ["--coordinator", "localhost:1234", "--num-processes", "2"],
+                   capsys) == (2, "error: several processes need --coordinator, --num-processes "
+                               "and --process-id (or their environment variables); missing "
+                               "--process-id (JAX_PROCESS_ID)\n")
+    assert command(train.main, ["--coordinator", "localhost:1234", "--num-processes", "2",
+                                "--process-id", "2"], capsys) == (
+        2, "error: --process-id must be in 0..1 for --num-processes 2, got 2\n")
