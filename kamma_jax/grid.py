@@ -229,10 +229,11 @@ def handover_md(results: dict[str, Any], tables: dict[str, list[str]]) -> str:
 
 
 def device_summary() -> dict[str, Any]:
-    """The device and its peak memory so far (None where the backend keeps no statistics)."""
+    """This process's first device and its peak memory so far (None where the backend keeps no
+    statistics); other processes' devices cannot be asked."""
     import jax
 
-    dev = jax.devices()[0]
+    dev = jax.local_devices()[0]
     memory = dev.memory_stats() or {}
     peak = memory.get("peak_bytes_in_use")
     return {"device": f"{dev.platform}:{dev.device_kind}", "count": jax.device_count(),

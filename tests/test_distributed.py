@@ -113,3 +113,20 @@ def test_launcher_flags_go_together(capsys, monkeypatch):
     assert command(train.main, ["--coordinator", "localhost:1234", "--num-processes", "2",
                                 "--process-id", "2"], capsys) == (
         2, "error: --process-id must be in 0..1 for --num-processes 2, got 2\n")
+
+
+def test_the_tiny_grid_as_two_processes_gives_the_one_process_results(tiny_grid, tmp_path):
+    """Each process trains one of the tiny grid's two agents (its one pack of kamma + kamma-il)."""
+    out = tmp_path / "grid"
+    res = subprocess.run([sys.executable, "-m", "kamma_jax.launch", "--processes", "2", "--",
+                          "-m", "kamma_jax.grid", "tiny", "--out", str(out), "--no-progress"],
+                         cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert res.returncode == 0, res.stderr[-3000:]
+    one = json.loads((tiny_grid / "results.json").read_text())
+    two = json.loads((out / "results.json").read_text())
+    assert set(two) == set(one) and set(two["variants"]) == {"kamma", "kamma-il"}
+    for name in ("kamma", "kamma-il"):
+        assert set(two["variants"][name]) == set(one["variants"][name])
+        # within 1 %, not bit for bit: see test_two_processes_give_the_one_process_agents
+        np.testing.assert_allclose(np.mean(two["variants"][name]["tracking_error"]),
+                                   np.mean(one["variants"][name]["tracking_error"]), rtol=1e-2)
