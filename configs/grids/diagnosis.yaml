@@ -35,7 +35,17 @@ variants:
   # The project default (AgentConfig defaults = robust) at 10 seeds, KAMMA 4D and KAMMA-GV.
   default: {config: configs/kamma.yaml, seeds: 10}
   default-gv: {config: configs/kamma-gv.yaml, seeds: 10}
+  # The default with one ingredient taken out (is each one needed?).
+  default-ddpg: {config: configs/kamma.yaml, set: [agent.core=ddpg]}
+  default-no-layernorm: {config: configs/kamma.yaml, set: [agent.critic_layernorm=false]}
+  default-no-obs-norm: {config: configs/kamma.yaml, set: [agent.obs_norm=false]}
+  default-no-q-bound: {config: configs/kamma.yaml, set: [agent.q_bound=false]}
+  # Updates per env step and batch size (other array shapes: each its own compiled program).
+  default-upd64: {config: configs/kamma.yaml, set: [agent.updates_per_step=64]}
+  default-batch2048: {config: configs/kamma.yaml, set: [agent.batch_size=2048]}
 tables:
   single: [thesis, gamma-0.99, gamma-0.97, reward-x0.1, obs-norm, q-bound, preact-0.01,
            trunc-terminal, noise-per-env, handover-150k, td3, layernorm, controller]
   combined: [thesis, robust, robust-noise, default, default-gv, controller]
+  ablation: [default, default-ddpg, default-no-layernorm, default-no-obs-norm, default-no-q-bound,
+             default-upd64, default-batch2048, controller]
