@@ -165,13 +165,14 @@ class Trainer:
         self.updates = cfg.agent.updates_per_step
         self.learning_starts = max(cfg.agent.learning_starts, cfg.agent.batch_size)
         self.init = jax.jit(jax.vmap(self._init))
-        self.run_chunk = jax.jit(jax.vmap(self._chunk, in_axes=(0, 0, None)),
-                                 static_argnums=2, donate_argnums=0)
+        self.run_chunk = self._chunk_jit(None)
 
     def chunk_program(self, mesh: Mesh | None) -> Callable[..., Any]:
         """`run_chunk`, or for agents sharded over `mesh` the same chunk run per device."""
-        if mesh is None:
-            return self.run_chunk
+        return self.run_chunk if mesh is None else self._chunk_jit(mesh)
+
+    def _chunk_jit(self, mesh: Mesh | None) -> Callable[..., Any]:
+        """The jitted chunk over all agents (state donated; chunk length static)."""
         return jax.jit(lambda ts, spec, length: agent_map(
             lambda t, s: self._chunk(t, s, length), mesh)(ts, spec),
             static_argnums=2, donate_argnums=0)
