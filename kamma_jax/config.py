@@ -57,6 +57,10 @@ class AgentConfig:
     updates_per_step: int = _doc(
         "gradient updates per vectorised env step (all envs stepped once); see docs/training.md",
         default=16)
+    n_step: int = _doc(
+        "n-step returns: the critic target sums up to n stored rewards of one env (cut at its "
+        "episode end) and bootstraps with gamma ** n (PQL uses 3; 1 = SPEC §5). Fixes the "
+        "compiled program: agents packed together must agree", default=1)
     learning_starts: int = _doc("stored transitions before the first gradient update",
                                 default=2048)
     guide_norm: str = _doc("guiding reward distance: 'norm' (Euclidean) or 'squared' (Alg. 1)",
@@ -108,7 +112,7 @@ class AgentConfig:
             raise ValueError(f"agent.expert_q_filter filters KAMMA's expert mask; agent.algo "
                              f"{self.algo!r} has none (use {' or '.join(MASKED_ALGOS)})")
         _positive("agent", self, "actor_lr critic_lr batch_size replay_capacity tau gamma "
-                  "updates_per_step learning_starts reward_scale policy_delay")
+                  "updates_per_step n_step learning_starts reward_scale policy_delay")
         if self.critics not in (0, 1, 2):
             raise ValueError(f"agent.critics must be 0 (auto), 1 or 2, got {self.critics!r}")
         if self.core == "td3" and self.critics == 1:

@@ -117,15 +117,17 @@ class DDPG:
         return jnp.where(hp.td3 > 0, q.min(-1), q[..., 0])
 
     def _target(self, agent: AgentState, batch: Transition, next_obs: jax.Array, key: jax.Array,
-                hp: CoreParams) -> jax.Array:
-        """y = s r + gamma (1 - terminal) Q'(s', mu'(s')), TD3's min and smoothing where on."""
+                hp: CoreParams, steps: jax.Array | None = None) -> jax.Array:
+        """y = s r + gamma (1 - terminal) Q'(s', mu'(s')), TD3's min and smoothing where on;
+        for n-step batches (`steps` rewards summed in r) gamma ** steps discounts Q'."""
         a_next = jax.nn.sigmoid(self.actor.apply(agent.target_actor, next_obs))
         eps = jnp.clip(hp.target_noise * jax.random.normal(key, a_next.shape),
                        -hp.target_noise_clip, hp.target_noise_clip)
         a_next = jnp.clip(a_next + eps, 0.0, 1.0) * hp.action_mask
         q_next = self.critic.apply(agent.target_critic, next_obs, a_next, hp.layernorm)
         q_next = jnp.where(hp.td3 > 0, q_next.min(-1), q_next[..., 0])
-        y = hp.reward_scale * batch.reward + hp.gamma * (1.0 - batch.terminal) * q_next
+        discount = hp.gamma if steps is None else hp.gamma ** steps
+        y = hp.reward_scale * batch.reward + discount * (1.0 - batch.terminal) * q_next
         return jax.lax.stop_gradient(jnp.minimum(y, hp.q_max))
 
     def critic_loss(self, critic: dict, obs: jax.Array, batch: Transition, y: jax.Array,
@@ -143,13 +145,13 @@ class DDPG:
         penalty = jnp.sum(z**2 * hp.action_mask, -1) / jnp.sum(hp.action_mask)
         return -jnp.mean(q) + hp.preact_penalty * jnp.mean(penalty)
 
-    def update(self, agent: AgentState, batch: Transition, key: jax.Array,
-               hp: CoreParams) -> tuple[AgentState, dict[str, jax.Array]]:
+    def update(self, agent: AgentState, batch: Transition, key: jax.Array, hp: CoreParams,
+               steps: jax.Array | None = None) -> tuple[AgentState, dict[str, jax.Array]]:
         """One critic step; every `policy_delay`-th call also one actor step (on the updated
-        critic) and a soft target update."""
+        critic) and a soft target update. `steps`: rewards summed per item of an n-step batch."""
         obs = normalization.apply(agent.obs_norm, batch.obs)
         next_obs = normalization.apply(agent.obs_norm, batch.next_obs)
-        y = self._target(agent, batch, next_obs, key, hp)
+        y = self._target(agent, batch, next_obs, key, hp, steps)
         (c_loss, q_mean), c_grad = jax.value_and_grad(self.critic_loss, has_aux=True)(
             agent.critic, obs, batch, y, hp)
         c_upd, critic_opt = self.critic_tx.update(c_grad, agent.critic_opt, agent.critic)

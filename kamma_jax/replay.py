@@ -2,7 +2,9 @@
 
 The array has a fixed allocated size; `capacity` (<= allocated) is a traced value, so agents with
 a 10k FIFO and a 1M buffer can share one compiled program. Writes go to slots
-(count + i) mod capacity, so the oldest items are overwritten first.
+(count + i) mod capacity, so the oldest items are overwritten first. The trainer adds one
+transition per env per iteration in env order, so an env's next step lies `num_envs` slots on:
+`sample_n` follows that stride to build n-step returns.
 """
 
 from __future__ import annotations
@@ -58,3 +60,26 @@ def sample(replay: Replay, key: jax.Array, batch_size: int) -> Transition:
     """Uniform sample with replacement over the filled slots only."""
     idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(replay.size, 1))
     return jax.tree.map(lambda buf: buf[idx], replay.data)
+
+
+def sample_n(replay: Replay, key: jax.Array, batch_size: int, n: int, stride: int,
+             gamma: jax.Array) -> tuple[Transition, jax.Array]:
+    """Uniform sample of n-step transitions: reward the discounted sum of up to n stored rewards
+    of one env (`stride` slots apart), cut after the first step that ends its episode; next_obs,
+    terminal and truncated those of the last step summed. Also returns that step count, so the
+    target bootstraps with gamma ** steps. Only starts whose n - 1 successors are stored are
+    drawn (needs more than (n - 1) x stride items)."""
+    lag = (n - 1) * stride
+    start = replay.count - replay.size + jax.random.randint(
+        key, (batch_size,), 0, jnp.maximum(replay.size - lag, 1))
+    slots = (start[:, None] + stride * jnp.arange(n, dtype=jnp.int32)) % replay.capacity
+    seq = jax.tree.map(lambda buf: buf[slots], replay.data)
+    ended = jnp.maximum(seq.terminal, seq.truncated) > 0
+    alive = jnp.cumprod(jnp.concatenate(
+        [jnp.ones((batch_size, 1)), 1.0 - ended[:, :-1]], axis=1), axis=1)
+    ret = jnp.sum(alive * gamma ** jnp.arange(n) * seq.reward, axis=1)
+    last = jnp.sum(alive, axis=1).astype(jnp.int32) - 1
+    rows = jnp.arange(batch_size)
+    out = Transition(seq.obs[:, 0], seq.action[:, 0], ret, seq.next_obs[rows, last],
+                     seq.terminal[rows, last], seq.truncated[rows, last])
+    return out, last + 1

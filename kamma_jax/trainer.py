@@ -163,7 +163,10 @@ class Trainer:
         self.allocated = allocated or cfg.agent.replay_capacity
         self.batch_size = cfg.agent.batch_size
         self.updates = cfg.agent.updates_per_step
-        self.learning_starts = max(cfg.agent.learning_starts, cfg.agent.batch_size)
+        self.n_step = cfg.agent.n_step
+        # n-step starts need their n - 1 successors stored (replay.sample_n)
+        self.learning_starts = max(cfg.agent.learning_starts, cfg.agent.batch_size,
+                                   (self.n_step - 1) * self.num_envs + 1)
         self.init = jax.jit(jax.vmap(self._init))
         self.run_chunk = self._chunk_jit(None)
 
@@ -271,8 +274,12 @@ class Trainer:
 
         def update(agent, k):
             k_batch, k_target = jax.random.split(k)
-            batch = replay.sample(buffer, k_batch, self.batch_size)
-            return self.ddpg.update(agent, batch, k_target, spec.core)
+            if self.n_step == 1:
+                return self.ddpg.update(agent, replay.sample(buffer, k_batch, self.batch_size),
+                                        k_target, spec.core)
+            batch, steps = replay.sample_n(buffer, k_batch, self.batch_size, self.n_step,
+                                           self.num_envs, spec.core.gamma)
+            return self.ddpg.update(agent, batch, k_target, spec.core, steps)
 
         agent, losses = jax.lax.scan(update, agent0, jax.random.split(k_upd, self.updates))
         ready = buffer.size >= self.learning_starts

@@ -184,3 +184,15 @@ def test_observation_normaliser_tracks_every_observation_acted_on(robust_pack):
     # Agents without normalisation keep identity statistics.
     np.testing.assert_array_equal(state.agent.obs_norm.mean[0], 0.0)
     np.testing.assert_array_equal(state.agent.obs_norm.var[0], 1.0)
+
+
+def test_n_step_target_discounts_by_gamma_to_the_steps_summed():
+    # y = r + gamma^k Q'(s'): with r = 0 and no terminal, the k-step target is gamma^(k - 1)
+    # times the one-step one, for the same s' and target-noise key.
+    cfg, ddpg, agent = _agent(gamma=0.9)
+    hp = CoreParams.from_config(cfg, jnp.ones(4), BONUS)
+    b = _batch(reward=0.0)
+    one = ddpg._target(agent, b, b.next_obs, jax.random.PRNGKey(0), hp)
+    steps = jnp.tile(jnp.array([1, 2, 3, 4]), 8)
+    y = ddpg._target(agent, b, b.next_obs, jax.random.PRNGKey(0), hp, steps)
+    np.testing.assert_allclose(y, np.asarray(one) * 0.9 ** (np.asarray(steps) - 1.0), rtol=1e-5)

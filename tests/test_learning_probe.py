@@ -122,3 +122,22 @@ def test_ddpg_and_kamma_learn_the_deadbeat_torque(learned):
 def test_a_flipped_critic_target_fails_the_check(learned):
     _, after = learned
     assert worst_error(after[-1]) > TOL
+
+
+@pytest.fixture(scope="module")
+def learned_n_step() -> np.ndarray:
+    """Grid torques (seeds, grid) of KAMMA on the default core with 3-step returns (a compiled
+    program of its own: n fixes the sampler's shapes), seeds 20, 21, 22."""
+    env = ProbeEnv()
+    cfg = C.from_dict({**PROBE, "agent": {**PROBE["agent"], "algo": "kamma", "n_step": 3}})
+    trainer = Trainer(env, cfg)
+    specs = stack_specs([AgentSpec.from_config(cfg, s) for s in (20, 21, 22)])
+    state = trainer.init(specs)
+    for _ in range(ITERATIONS // CHUNK):
+        state, _ = trainer.run_chunk(state, specs, CHUNK)
+    return mean_torques(env, trainer, state.agent.policy_params, specs)
+
+
+def test_kamma_with_n_step_returns_learns_the_deadbeat_torque(learned_n_step):
+    errors = worst_error(learned_n_step)
+    assert (errors < TOL).all(), errors.round(3)

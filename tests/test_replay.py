@@ -57,3 +57,47 @@ def test_terminal_and_truncation_are_stored_apart():
     buf = replay.add(buf, t)
     np.testing.assert_array_equal(buf.data.terminal[:2], [1, 0])
     np.testing.assert_array_equal(buf.data.truncated[:2], [0, 1])
+
+
+def _episodes(n_iter, ends, capacity):
+    """Two envs stepped `n_iter` times: item j = 2 t + env has obs j, reward j + 1, next_obs
+    100 + j; `ends` maps j to (terminal, truncated)."""
+    buf = replay.init(example(), allocated=capacity)
+    for t in range(n_iter):
+        j = jnp.array([2.0 * t, 2.0 * t + 1])
+        flags = jnp.array([ends.get(int(x), (0, 0)) for x in j], jnp.float32)
+        buf = replay.add(buf, replay.Transition(j[:, None], j[:, None], j + 1, 100 + j[:, None],
+                                                flags[:, 0], flags[:, 1]))
+    return buf
+
+
+def _n_step_by_start(buf):
+    sample = jax.jit(replay.sample_n, static_argnums=(2, 3, 4))
+    batch, steps = sample(buf, jax.random.PRNGKey(0), 400, 3, 2, jnp.float32(0.5))
+    out = {}
+    for i, j in enumerate(np.asarray(batch.obs[:, 0]).astype(int)):
+        out[j] = (float(batch.reward[i]), float(batch.next_obs[i, 0]), float(batch.terminal[i]),
+                  float(batch.truncated[i]), int(steps[i]))
+    return out
+
+
+def test_n_step_returns_follow_one_env_and_stop_at_its_episode_end():
+    # env 0 is truncated at its step 1 (item 2), env 1 terminates at its step 2 (item 5);
+    # 3-step returns, gamma 0.5, written out by hand: r = j + 1.
+    buf = _episodes(4, {2: (0, 1), 5: (1, 0)}, capacity=8)
+    assert _n_step_by_start(buf) == {
+        0: (1 + 0.5 * 3, 102.0, 0.0, 1.0, 2),             # items 0, 2 (truncated): cut
+        1: (2 + 0.5 * 4 + 0.25 * 6, 105.0, 1.0, 0.0, 3),  # items 1, 3, 5 (terminal last)
+        2: (3.0, 102.0, 0.0, 1.0, 1),                     # item 2 ends its episode at once
+        3: (4 + 0.5 * 6, 105.0, 1.0, 0.0, 2),             # items 3, 5 (terminal): cut
+    }  # starts 4..7 lack two stored successors and are never drawn
+
+
+def test_n_step_returns_across_the_ring_wrap():
+    # 10 items in 6 slots: items 4..9 remain; only starts 4 and 5 have two stored successors,
+    # and their successors 8 and 9 sit in slots 2 and 3.
+    buf = _episodes(5, {5: (1, 0)}, capacity=6)
+    assert _n_step_by_start(buf) == {
+        4: (5 + 0.5 * 7 + 0.25 * 9, 108.0, 0.0, 0.0, 3),
+        5: (6.0, 105.0, 1.0, 0.0, 1),
+    }

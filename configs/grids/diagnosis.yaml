@@ -43,9 +43,10 @@ variants:
   # Updates per env step and batch size (other array shapes: each its own compiled program).
   default-upd64: {config: configs/kamma.yaml, set: [agent.updates_per_step=64]}
   default-batch2048: {config: configs/kamma.yaml, set: [agent.batch_size=2048]}
+  default-nstep3: {config: configs/kamma.yaml, set: [agent.n_step=3]}
 tables:
   single: [thesis, gamma-0.99, gamma-0.97, reward-x0.1, obs-norm, q-bound, preact-0.01,
            trunc-terminal, noise-per-env, handover-150k, td3, layernorm, controller]
   combined: [thesis, robust, robust-noise, default, default-gv, controller]
   ablation: [default, default-ddpg, default-no-layernorm, default-no-obs-norm, default-no-q-bound,
-             default-upd64, default-batch2048, controller]
+             default-upd64, default-batch2048, default-nstep3, controller]
