@@ -127,7 +127,8 @@ def test_a_flipped_critic_target_fails_the_check(learned):
 @pytest.fixture(scope="module")
 def learned_n_step() -> np.ndarray:
     """Grid torques (seeds, grid) of KAMMA on the default core with 3-step returns (a compiled
-    program of its own: n fixes the sampler's shapes), seeds 20, 21, 22."""
+    program of its own: n fixes the sampler's shapes), seeds 20, 21, 22. Measured worst grid
+    errors 0.18 / 0.11 / 0.12 N m (2-core CPU, 2026-12-15)."""
     env = ProbeEnv()
     cfg = C.from_dict({**PROBE, "agent": {**PROBE["agent"], "algo": "kamma", "n_step": 3}})
     trainer = Trainer(env, cfg)
