@@ -164,8 +164,11 @@ def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
     for f in files:
         grid = load_grid(str(f))
         assert grid.variants and all(len(grid.seeds_of(v)) >= 1 for v in grid.variants), f
-    # Their files say every row shares one compiled program (agent.critics=2 everywhere).
-    for name, agents in {"diagnosis": 14 * 5 + 2 * 10, "small-cpu": 4 * 5}.items():
+    # Their files say every row shares one compiled program (agent.critics=2 everywhere) but the
+    # diagnosis rows that change array shapes: 3-step returns, 64 updates, batch 2048.
+    shaped = [["default-upd64"], ["default-batch2048"], ["default-nstep3"]]
+    for name, agents, own in (("diagnosis", 21 * 5 + 2 * 10, shaped), ("small-cpu", 4 * 5, [])):
         grid = load_grid(name)
-        assert len(packs(grid, None)) == 1, name
+        groups = packs(grid, None)
+        assert len(groups) == 1 + len(own) and groups[1:] == own, name
         assert sum(len(grid.seeds_of(v)) for v in grid.variants) == agents, name

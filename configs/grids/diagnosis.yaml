@@ -1,6 +1,7 @@
 # Issue 10's diagnosis: KAMMA 4D (no curriculum, 1M replay, SPEC §5 hyperparameters) with one
-# mechanism changed per row, then the robust combination. All rows share one compiled program
-# (agent.critics=2 everywhere: the ddpg rows train a second, unused critic head). `robust` is
+# mechanism changed per row, then the robust combination, then the default with one ingredient
+# out. All rows share one compiled program (agent.critics=2 everywhere: the ddpg rows train a
+# second, unused critic head) but the last three, which change array shapes. `robust` is
 # the default core on the thesis file; `default` and `default-gv` are configs/kamma.yaml and
 # configs/kamma-gv.yaml as they stand (AgentConfig defaults).
 name: diagnosis
