@@ -122,7 +122,8 @@ def compare(env: SkidSteerEnv, policy: Callable[[jax.Array], jax.Array], command
             reference: np.ndarray, settings: Sequence[SolverSettings] = SETTINGS) -> list[dict]:
     """Per setting: mean tracking error |v_cmd - v| of `policy` (a jax function, run jitted on
     numpy observations) in native MuJoCo and in MJX (`reference`, from `mjx_speeds`) over
-    `commands`, and the largest per-step speed difference between the two."""
+    `commands`, the largest per-step speed difference between the two, and the native speeds
+    (len(commands), steps)."""
     commands = np.asarray(commands)
     steps = reference.shape[1]
     jitted = jax.jit(policy)
@@ -133,7 +134,8 @@ def compare(env: SkidSteerEnv, policy: Callable[[jax.Array], jax.Array], command
         rows.append({"setting": s.name,
                      "native_error": float(np.abs(commands[:, None] - native).mean()),
                      "mjx_error": float(np.abs(commands[:, None] - reference).mean()),
-                     "max_speed_diff": float(np.abs(native - reference).max())})
+                     "max_speed_diff": float(np.abs(native - reference).max()),
+                     "speeds": native})
     return rows
 
 

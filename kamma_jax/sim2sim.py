@@ -36,43 +36,34 @@ def _trace_rows(commands: np.ndarray) -> list[int]:
     return sorted({0, len(commands) // 2, len(commands) - 1})
 
 
-def compare_policy(env: Any, act: Any, commands: np.ndarray) -> dict[str, Any]:
-    """Per native setting: tracking errors in MuJoCo and MJX and the largest per-step speed
-    difference of the policy `act` (observation -> brax action, jax); speed traces of three
-    commands under MJX and every setting."""
-    steps = env.robot.episode_steps
-    mjx = np.asarray(jax.jit(jax.vmap(
-        lambda c: bound.episode_from_rest(env, act, c, steps)[0]))(jnp.asarray(commands,
-                                                                              jnp.float32)))
-    jitted = jax.jit(act)
-    keep = _trace_rows(commands)
-    rows, traces = [], {"MJX": mjx[keep].tolist()}
-    for s in native.SETTINGS:
-        speeds = np.stack([native.episode_from_rest(env, lambda o: np.asarray(jitted(o)),
-                                                    float(c), steps, s)[0] for c in commands])
-        rows.append({"setting": s.name,
-                     "native_error": float(np.abs(commands[:, None] - speeds).mean()),
-                     "mjx_error": float(np.abs(commands[:, None] - mjx).mean()),
-                     "max_speed_diff": float(np.abs(speeds - mjx).max())})
-        traces[s.name] = speeds[keep].tolist()
-    return {"settings": rows, "traces": traces}
-
-
 def run_sim2sim(run_dir: str | Path, n_commands: int) -> dict[str, Any]:
     """Compare every saved policy of `run_dir` and the Controller; write the three files."""
     run = RunDir(run_dir)
     labels = [f"{v.name}/seed{s}" for v in read_variants(run) for s in v.seeds]
     commands = ramp_commands((1.0, 2.0, n_commands))
     first = policy_lib.load(run_dir, 0)
-    env = first.env
-    results = {CONTROLLER: compare_policy(env, env.expert_action, commands)}
+    env, steps, keep = first.env, first.env.robot.episode_steps, _trace_rows(commands)
+    # one compiled MJX rollout for all agents: their parameters are an argument
+    mjx_run = jax.jit(jax.vmap(lambda p, c: bound.episode_from_rest(
+        env, lambda o: first.apply(p, o), c, steps)[0], in_axes=(None, 0)))
+    cmds = jnp.asarray(commands, jnp.float32)
+
+    def compared(act: Any, reference: np.ndarray) -> dict[str, Any]:
+        rows = native.compare(env, act, commands, reference)
+        traces = {"MJX": reference[keep].tolist(),
+                  **{r["setting"]: r.pop("speeds")[keep].tolist() for r in rows}}
+        return {"settings": rows, "traces": traces}
+
+    results = {CONTROLLER: compared(env.expert_action,
+                                    native.mjx_speeds(env, env.expert_action, commands, steps))}
     print(f"{CONTROLLER}: done", file=sys.stderr)
     for i, label in enumerate(labels):
         params = first.params if i == 0 else policy_lib.load(run_dir, i).params
-        results[label] = compare_policy(env, lambda o, p=params: first.apply(p, o), commands)
+        results[label] = compared(lambda o, p=params: first.apply(p, o),
+                                  np.asarray(mjx_run(params, cmds)))
         print(f"{label}: done", file=sys.stderr)
-    payload = {"commands": commands.tolist(), "trace_commands": commands[_trace_rows(commands)]
-               .tolist(), "control_dt": env.robot.control_dt, "policies": results}
+    payload = {"commands": commands.tolist(), "trace_commands": commands[keep].tolist(),
+               "control_dt": env.robot.control_dt, "policies": results}
     write_json(run.root / "sim2sim.json", payload)
     write_text(run.root / "sim2sim.md", table(payload))
     figure(payload, run.root / "sim2sim.png")
