@@ -55,8 +55,9 @@ class AgentConfig:
     tau: float = _doc("soft target update rate", default=0.01)
     gamma: float = _doc("discount factor (thesis 0.999; see docs/learning.md)", default=0.99)
     updates_per_step: int = _doc(
-        "gradient updates per vectorised env step (all envs stepped once); see docs/training.md",
-        default=16)
+        "gradient updates per vectorised env step (all envs stepped once); see docs/training.md "
+        "and docs/learning.md (4x the updates took every small-run seed to the Controller)",
+        default=64)
     n_step: int = _doc(
         "n-step returns: the critic target sums up to n stored rewards of one env (cut at its "
         "episode end) and bootstraps with gamma ** n (PQL uses 3; 1 = SPEC §5). Fixes the "

@@ -3,12 +3,16 @@
 # out. All rows share one compiled program (agent.critics=2 everywhere: the ddpg rows train a
 # second, unused critic head) but the last three, which change array shapes. `robust` is
 # the default core on the thesis file; `default` and `default-gv` are configs/kamma.yaml and
-# configs/kamma-gv.yaml as they stand (AgentConfig defaults).
+# configs/kamma-gv.yaml (AgentConfig defaults) at the grid's 16 updates per step.
 name: diagnosis
 seeds: 5
 seed: 20
 set:
   - agent.critics=2
+  # The thesis's 16 updates per vectorised step for every row, so they all share one program:
+  # `default` / `default-gv` are the default core at 16 updates, `default-upd64` the project
+  # default as it stands (64 updates, docs/learning.md).
+  - agent.updates_per_step=16
   - train.checkpoint_every=1000000
   - train.checkpoint_replay=false
 variants:
@@ -33,7 +37,7 @@ variants:
     set: [agent.core=td3, agent.critic_layernorm=true, agent.obs_norm=true, agent.gamma=0.99,
           agent.reward_scale=0.1, agent.q_bound=true, agent.actor_preact_penalty=0.01,
           agent.noise_std=0.05, agent.noise_std_max=0.4]
-  # The project default (AgentConfig defaults = robust) at 10 seeds, KAMMA 4D and KAMMA-GV.
+  # The default core (AgentConfig defaults) at 16 updates, 10 seeds, KAMMA 4D and KAMMA-GV.
   default: {config: configs/kamma.yaml, seeds: 10}
   default-gv: {config: configs/kamma-gv.yaml, seeds: 10}
   # The default with one ingredient taken out (is each one needed?).
@@ -41,7 +45,8 @@ variants:
   default-no-layernorm: {config: configs/kamma.yaml, set: [agent.critic_layernorm=false]}
   default-no-obs-norm: {config: configs/kamma.yaml, set: [agent.obs_norm=false]}
   default-no-q-bound: {config: configs/kamma.yaml, set: [agent.q_bound=false]}
-  # Updates per env step and batch size (other array shapes: each its own compiled program).
+  # Updates per env step (64: the project default), batch size and n-step returns (other
+  # array shapes: each its own compiled program).
   default-upd64: {config: configs/kamma.yaml, set: [agent.updates_per_step=64]}
   default-batch2048: {config: configs/kamma.yaml, set: [agent.batch_size=2048]}
   default-nstep3: {config: configs/kamma.yaml, set: [agent.n_step=3]}
