@@ -69,6 +69,19 @@ def load(run_dir: str | Path, agent: int | str = 0) -> Policy:
     run = RunDir(run_dir)
     pack = build_pack(read_variants(run))
     i = _agent_index(pack.labels, agent)
+    return _policy(pack, _restore(run, pack), i)
+
+
+def load_all(run_dir: str | Path) -> list[Policy]:
+    """Every agent's saved final policy of a finished run, in agent order (restored once)."""
+    run = RunDir(run_dir)
+    pack = build_pack(read_variants(run))
+    params = _restore(run, pack)
+    return [_policy(pack, params, i) for i in range(len(pack.labels))]
+
+
+def _restore(run: RunDir, pack: Any) -> Any:
+    """The run's saved policies, stacked over its agents."""
     if not run.policy.is_dir():
         raise UserError(f"{run.root} has no saved policy yet (it is written when training "
                         f"ends); finish the run with python train.py --resume {run.root}")
@@ -76,11 +89,15 @@ def load(run_dir: str | Path, agent: int | str = 0) -> Policy:
 
     template = jax.eval_shape(pack.trainer.init, pack.specs).agent.policy_params
     try:
-        params = ocp.StandardCheckpointer().restore(run.policy.absolute(), template)
+        return ocp.StandardCheckpointer().restore(run.policy.absolute(), template)
     except Exception as err:  # orbax raises many types for unreadable files
         raise UserError(f"{run.policy} is unreadable ({type(err).__name__}: {one_line(err)}); "
                         f"delete it and run python train.py --resume {run.root} to write it "
                         "again") from None
+
+
+def _policy(pack: Any, params: Any, i: int) -> Policy:
+    """Agent i of the stacked `params`, with the variant config and env of its pack."""
     mine = jax.tree.map(lambda x: x[i], (params, pack.specs))
     variant = next(v for v in pack.variants if pack.labels[i].startswith(f"{v.name}/"))
     return Policy(pack.labels[i], variant.cfg, pack.env, mine,

@@ -24,7 +24,7 @@ from kamma_jax import policy as policy_lib
 from kamma_jax.envs import bound, native
 from kamma_jax.errors import finish, run_command
 from kamma_jax.evaluate import ramp_commands
-from kamma_jax.rundir import RunDir, read_variants, write_json, write_text
+from kamma_jax.rundir import RunDir, write_json, write_text
 
 CONTROLLER = "controller"
 TRACE_SETTING = "MuJoCo defaults: 100 / 50, pyramidal"
@@ -39,9 +39,9 @@ def _trace_rows(commands: np.ndarray) -> list[int]:
 def run_sim2sim(run_dir: str | Path, n_commands: int) -> dict[str, Any]:
     """Compare every saved policy of `run_dir` and the Controller; write the three files."""
     run = RunDir(run_dir)
-    labels = [f"{v.name}/seed{s}" for v in read_variants(run) for s in v.seeds]
     commands = ramp_commands((1.0, 2.0, n_commands))
-    first = policy_lib.load(run_dir, 0)
+    policies = policy_lib.load_all(run_dir)
+    first = policies[0]
     env, steps, keep = first.env, first.env.robot.episode_steps, _trace_rows(commands)
     # one compiled MJX rollout for all agents: their parameters are an argument
     mjx_run = jax.jit(jax.vmap(lambda p, c: bound.episode_from_rest(
@@ -57,11 +57,10 @@ def run_sim2sim(run_dir: str | Path, n_commands: int) -> dict[str, Any]:
     results = {CONTROLLER: compared(env.expert_action,
                                     native.mjx_speeds(env, env.expert_action, commands, steps))}
     print(f"{CONTROLLER}: done", file=sys.stderr)
-    for i, label in enumerate(labels):
-        params = first.params if i == 0 else policy_lib.load(run_dir, i).params
-        results[label] = compared(lambda o, p=params: first.apply(p, o),
-                                  np.asarray(mjx_run(params, cmds)))
-        print(f"{label}: done", file=sys.stderr)
+    for pi in policies:
+        results[pi.label] = compared(lambda o, p=pi.params: first.apply(p, o),
+                                     np.asarray(mjx_run(pi.params, cmds)))
+        print(f"{pi.label}: done", file=sys.stderr)
     payload = {"commands": commands.tolist(), "trace_commands": commands[keep].tolist(),
                "control_dt": env.robot.control_dt, "policies": results}
     write_json(run.root / "sim2sim.json", payload)
