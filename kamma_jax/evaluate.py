@@ -129,8 +129,9 @@ GRADE_ORDER = ("stable", "late", "unstable")
 
 
 def evaluate_run(run_dir: str | Path, run: LoadedRun | None = None) -> dict[str, Any]:
-    """Evaluate a run directory (its latest checkpoint, or the in-memory `run` the trainer just
-    finished) and write eval.json there (process 0 of several, after gathering every agent)."""
+    """Evaluate a run directory (its latest checkpoint, else a finished run's saved policies, or
+    the in-memory `run` the trainer just finished) and write eval.json there (process 0 of
+    several, after gathering every agent)."""
     run = run or load_run(run_dir)
     env, trainer, params, specs, history = (run.env, run.trainer, run.policy_params, run.specs,
                                             run.history)
@@ -164,8 +165,9 @@ def evaluate_run(run_dir: str | Path, run: LoadedRun | None = None) -> dict[str,
 
 def main(argv: list[str] | None = None) -> int:
     ap = ArgumentParser(prog="python -m kamma_jax.evaluate",
-                        description="Evaluate a run directory's latest checkpoint on the SPEC §7 "
-                                    "ramp and write RUN_DIR/eval.json.")
+                        description="Evaluate a run directory's latest checkpoint (or, where its "
+                                    "checkpoints were deleted, its saved final policies) on the "
+                                    "SPEC §7 ramp and write RUN_DIR/eval.json.")
     ap.add_argument("run_dir")
     shift = ap.add_mutually_exclusive_group()
     shift.add_argument("--set", action="append", default=[], metavar="GROUP.FIELD=VALUE",

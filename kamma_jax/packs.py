@@ -4,19 +4,21 @@ directory, with their agents laid out over the devices."""
 from __future__ import annotations
 
 import dataclasses
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import jax
 import numpy as np
+import orbax.checkpoint as ocp
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from tqdm import tqdm
 
 from kamma_jax import checkpointing
 from kamma_jax import config as C
 from kamma_jax.envs import SkidSteerEnv
-from kamma_jax.errors import UserError
+from kamma_jax.errors import UserError, one_line
 from kamma_jax.run_logging import history
 from kamma_jax.rundir import RunDir, Variant, read_variants
 from kamma_jax.trainer import AgentSpec, Trainer, stack_specs
@@ -123,16 +125,35 @@ class LoadedRun:
     """Training iterations behind these policies."""
 
 
+def restore_policy(run: RunDir, pack: Pack) -> Any:
+    """The run's saved final policies (RUN_DIR/policy), stacked over its agents."""
+    if not run.policy.is_dir():
+        raise UserError(f"{run.root} has no saved policy yet (it is written when training "
+                        f"ends); finish the run with python train.py --resume {run.root}")
+    template = jax.eval_shape(pack.trainer.init, pack.specs).agent.policy_params
+    try:
+        return ocp.StandardCheckpointer().restore(run.policy.absolute(), template)
+    except Exception as err:  # orbax raises many types for unreadable files
+        raise UserError(f"{run.policy} is unreadable ({type(err).__name__}: {one_line(err)}); "
+                        f"delete it and run python train.py --resume {run.root} to write it "
+                        "again") from None
+
+
 def load_run(run_dir: str | Path) -> LoadedRun:
-    """Rebuild a run's pack and restore its latest checkpoint."""
+    """Rebuild a run's pack and restore its latest checkpoint, or, where the checkpoints were
+    pruned from a finished run (results directories keep only policy/), its final policies."""
     run = RunDir(run_dir)
     pack = build_pack(read_variants(run))
+    metrics = history(run.metrics, len(pack.labels))
     step = checkpointing.latest_step(run.checkpoints)
     if step is None:
-        raise UserError(f"{run.checkpoints} holds no complete checkpoint yet; let the run write "
-                        f"one (python train.py --resume {run.root})")
+        if not (run.summary.is_file() and run.policy.is_dir()):
+            raise UserError(f"{run.checkpoints} holds no complete checkpoint yet; let the run "
+                            f"write one (python train.py --resume {run.root})")
+        iterations = int(json.loads(run.summary.read_text())["iterations"])
+        return LoadedRun(pack.cfg, pack.env, pack.trainer, pack.specs, pack.labels,
+                         restore_policy(run, pack), metrics, iterations)
     mngr = checkpointing.manager(run.checkpoints, pack.cfg.train.keep_checkpoints)
     state = checkpointing.restore(mngr, step, pack.trainer.init(pack.specs))
     return LoadedRun(pack.cfg, pack.env, pack.trainer, pack.specs, pack.labels,
-                     state.agent.policy_params, history(run.metrics, len(pack.labels)),
-                     step * pack.cfg.chunk_iterations)
+                     state.agent.policy_params, metrics, step * pack.cfg.chunk_iterations)

@@ -22,8 +22,8 @@ import numpy as np
 
 from kamma_jax import config as C
 from kamma_jax.envs import SkidSteerEnv, action_to_torques
-from kamma_jax.errors import UserError, one_line
-from kamma_jax.packs import build_pack
+from kamma_jax.errors import UserError
+from kamma_jax.packs import build_pack, restore_policy
 from kamma_jax.rundir import RunDir, read_variants
 
 
@@ -69,31 +69,15 @@ def load(run_dir: str | Path, agent: int | str = 0) -> Policy:
     run = RunDir(run_dir)
     pack = build_pack(read_variants(run))
     i = _agent_index(pack.labels, agent)
-    return _policy(pack, _restore(run, pack), i)
+    return _policy(pack, restore_policy(run, pack), i)
 
 
 def load_all(run_dir: str | Path) -> list[Policy]:
     """Every agent's saved final policy of a finished run, in agent order (restored once)."""
     run = RunDir(run_dir)
     pack = build_pack(read_variants(run))
-    params = _restore(run, pack)
+    params = restore_policy(run, pack)
     return [_policy(pack, params, i) for i in range(len(pack.labels))]
-
-
-def _restore(run: RunDir, pack: Any) -> Any:
-    """The run's saved policies, stacked over its agents."""
-    if not run.policy.is_dir():
-        raise UserError(f"{run.root} has no saved policy yet (it is written when training "
-                        f"ends); finish the run with python train.py --resume {run.root}")
-    import orbax.checkpoint as ocp
-
-    template = jax.eval_shape(pack.trainer.init, pack.specs).agent.policy_params
-    try:
-        return ocp.StandardCheckpointer().restore(run.policy.absolute(), template)
-    except Exception as err:  # orbax raises many types for unreadable files
-        raise UserError(f"{run.policy} is unreadable ({type(err).__name__}: {one_line(err)}); "
-                        f"delete it and run python train.py --resume {run.root} to write it "
-                        "again") from None
 
 
 def _policy(pack: Any, params: Any, i: int) -> Policy:

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
 
-from kamma_jax.evaluate import convergence, episode_metrics, reference_rows
+from kamma_jax.evaluate import convergence, episode_metrics, evaluate_run, reference_rows
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -80,6 +81,18 @@ def test_eval_json_schema(tiny_grid):
     # p = 1 - t/300k never reaches 0 in 8 episodes; no curriculum is at full width from the start.
     assert res["variants"]["kamma"]["handover_episode"] == [None]
     assert res["variants"]["kamma"]["curriculum_full_episode"] == [0]
+
+
+def test_a_finished_run_without_checkpoints_evaluates_its_saved_policy(tiny_grid, tmp_path):
+    """Results directories keep policy/ and drop checkpoints/: evaluating one gives what the
+    trainer measured on its in-memory final state."""
+    source = next((tiny_grid / "runs").iterdir())
+    pruned = tmp_path / "pruned"
+    shutil.copytree(source, pruned, ignore=shutil.ignore_patterns("checkpoints"))
+    res = evaluate_run(pruned)
+    written = json.loads((source / "eval.json").read_text())
+    np.testing.assert_allclose(res["tracking_error"], written["tracking_error"], rtol=1e-5)
+    assert res["iterations"] == json.loads((source / "summary.json").read_text())["iterations"]
 
 
 def test_notebook_executes(tiny_grid):

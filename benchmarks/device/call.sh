@@ -2,7 +2,7 @@
 # One GPU-machine call of the session's sweep (run from the repo root there, `.whl` carried:
 # ../shared/device-wheels.sh): installs the wheels once, starts benchmarks/device/job.sh once as
 # a background job that outlives the call (setsid), waits up to $1 s, and puts what is finished
-# into $OUT (res.tgz without checkpoints; policies of the dr and first grids). Call it again within
+# into $OUT (res.tgz without checkpoints; policies of the dr and core grids). Call it again within
 # the machine's idle release (30 s) to go on waiting; the job survives while the machine is held.
 #   bash benchmarks/device/call.sh 555 "tuned --variants kamma-gv"   # $2: the first grid's args
 W=${1:-560}; T0=$(date +%s)
@@ -16,5 +16,5 @@ while [ $(( $(date +%s) - T0 )) -lt $W ] && ! grep -q "queue done" /tmp/res/queu
 cat /tmp/res/queue.log; tail -n 5 /tmp/res/*.log; wc -l /tmp/res/*/runs/*/metrics.csv 2>/dev/null; nvidia-smi --query-gpu=memory.used,utilization.gpu --format=csv
 cd /tmp/res && tar czf $OUT/res.tgz --exclude=checkpoints --exclude=policy --exclude=tb . 2>/dev/null
 [ -d dr/runs ] && tar czf $OUT/dr_policy.tgz dr/runs/*/policy dr/runs/*/policy.json 2>/dev/null
-[ -f core/results.json ] && tar czf - core/runs/*/policy core/runs/*/policy.json | split -b 15m - $OUT/core_policy.tgz.
+[ -f core/results.json ] && tar czf - core*/runs/*/policy core*/runs/*/policy.json | split -b 15m - $OUT/core_policy.tgz.
 ls -la $OUT
