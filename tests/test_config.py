@@ -165,9 +165,10 @@ def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
         grid = load_grid(str(f))
         assert grid.variants and all(len(grid.seeds_of(v)) >= 1 for v in grid.variants), f
     # Their files say every row shares one compiled program (agent.critics=2 everywhere) but the
-    # diagnosis rows that change array shapes: 3-step returns, 64 updates, batch 2048.
+    # diagnosis rows that change array shapes (3-step returns, 64 updates, batch 2048) and the
+    # small grid's domain-randomised row.
     shaped = [["default-upd64"], ["default-batch2048"], ["default-nstep3"]]
-    for name, agents, own in (("diagnosis", 21 * 5 + 2 * 10, shaped), ("small-cpu", 4 * 5, [])):
+    for name, agents, own in (("diagnosis", 21 * 5 + 2 * 10, shaped), ("small-cpu", 5 * 5, [["default-gv-dr"]])):
         grid = load_grid(name)
         groups = packs(grid, None)
         assert len(groups) == 1 + len(own) and groups[1:] == own, name

@@ -1,5 +1,6 @@
 # The thesis core against the project default at a size a 2-core CPU trains in well under an
-# hour: KAMMA 4D and KAMMA-GV (the README command's variant), 5 seeds each, 32 envs, 128-128
+# hour: KAMMA 4D and KAMMA-GV (the README command's variant), and KAMMA-GV under domain
+# randomisation (configs/dr/), 5 seeds each, 32 envs, 128-128
 # networks, batch 256, 8 updates per vectorised step, 640 episodes (2,000 vectorised steps),
 # expert hand-over and curriculum over 20 k env steps (the ANCHORS CPU run's size). It tests the
 # cores' robustness across seeds, not the full-size result (docs/learning.md).
@@ -24,5 +25,8 @@ variants:
   default: configs/kamma.yaml
   thesis-gv: configs/thesis/kamma-gv.yaml
   default-gv: configs/kamma-gv.yaml
+  # Its own program (randomisation fixes compiled constants): the DR preset of issue 12.
+  default-gv-dr: configs/dr/kamma-gv.yaml
 tables:
   small: [thesis, default, thesis-gv, default-gv, controller]
+  dr: [default-gv, default-gv-dr, controller]
