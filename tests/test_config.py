@@ -168,7 +168,8 @@ def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
     # diagnosis rows that change array shapes (3-step returns, 64 updates, batch 2048) and the
     # small grid's domain-randomised row.
     shaped = [["default-upd64"], ["default-batch2048"], ["default-nstep3"]]
-    for name, agents, own in (("diagnosis", 21 * 5 + 2 * 10, shaped), ("small-cpu", 5 * 5, [["default-gv-dr"]])):
+    for name, agents, own in (("diagnosis", 21 * 5 + 2 * 10, shaped),
+                              ("small-cpu", 5 * 5, [["default-gv-dr"]])):
         grid = load_grid(name)
         groups = packs(grid, None)
         assert len(groups) == 1 + len(own) and groups[1:] == own, name
