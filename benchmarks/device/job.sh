@@ -1,23 +1,33 @@
 #!/bin/bash
-# The GPU sweep, in priority order, started by benchmarks/device/call.sh in the background: the
-# first grid named by the call (default: the project default KAMMA-GV), the default KAMMA 4D,
-# the friction-cone cost, issue 12's DR grid (shift suites and sim2sim run on the CPU from the
-# policies that come back: kamma_jax.packs.load_run), issue 10's diagnosis rows (default-upd64
-# is core4d). Each step's log and results land in /tmp/res/NAME; queue.log says what started
-# and ended.
+# The GPU sweep, started by benchmarks/device/call.sh in the background: runs the steps named in
+# /tmp/res/steps (call.sh's second argument) in that order. gv, 4d: the project default's
+# KAMMA-GV and KAMMA 4D at 10 seeds (tuned grid); dr: issue 12's DR KAMMA-GV (its non-DR twin is
+# gv); throughput, cone: the trainer at 64 vs 16 updates and the friction cones' cost; nstep3,
+# diagnosis, batch2048: issue 10's diagnosis rows. Shift suites and sim2sim run on the CPU from
+# the policies that come back (kamma_jax.packs.load_run). Each step's log and results land in
+# /tmp/res/NAME; queue.log says what started and ended.
 cd /tmp/repo
 export PYTHONPATH=/tmp/site:. PYTHONUNBUFFERED=1
 S=/tmp/res; mkdir -p $S
 step() { local name=$1; shift; echo "$(date -u +%FT%TZ) start $name" >> $S/queue.log
   "$@" > $S/$name.log 2>&1; echo "$(date -u +%FT%TZ) end $name rc=$?" >> $S/queue.log; }
+grid() { local name=$1; shift; step "$name" python3 -m kamma_jax.grid "$@" --out $S/$name --no-progress; }
 nvidia-smi --query-gpu=name,memory.total --format=csv > $S/gpu.txt
-step core python3 -m kamma_jax.grid $(cat $S/core_variants) --out $S/core --no-progress
-step core4d python3 -m kamma_jax.grid tuned --variants kamma --out $S/core4d --no-progress
-step cone python3 -m benchmarks.friction_cone --envs 256 4096 65536 --steps 10 --repeats 5 --json $S/friction_cone.json
-step dr python3 -m kamma_jax.grid dr --out $S/dr --no-progress
-step nstep3 python3 -m kamma_jax.grid diagnosis --out $S/nstep3 --no-progress --variants default-nstep3
-step diagnosis python3 -m kamma_jax.grid diagnosis --out $S/diagnosis --no-progress --variants \
-  gamma-0.99 reward-x0.1 obs-norm preact-0.01 trunc-terminal noise-per-env handover-150k \
-  default-ddpg default-no-layernorm default-no-obs-norm default-no-q-bound
-step batch2048 python3 -m kamma_jax.grid diagnosis --out $S/batch2048 --no-progress --variants default-batch2048
+for s in $(cat $S/steps); do
+  case $s in
+    gv) grid gv tuned --variants kamma-gv ;;
+    4d) grid 4d tuned --variants kamma ;;
+    dr) grid dr dr --variants kamma-gv-dr ;;
+    throughput) step throughput python3 -m benchmarks.trainer_throughput --envs 256 --updates 64 16 \
+      --iterations 20 --json $S/trainer_throughput.json ;;
+    cone) step cone python3 -m benchmarks.friction_cone --envs 256 4096 65536 --steps 10 --repeats 5 \
+      --json $S/friction_cone.json ;;
+    nstep3) grid nstep3 diagnosis --variants default-nstep3 ;;
+    diagnosis) grid diagnosis diagnosis --variants gamma-0.99 reward-x0.1 obs-norm preact-0.01 \
+      trunc-terminal noise-per-env handover-150k default-ddpg default-no-layernorm \
+      default-no-obs-norm default-no-q-bound ;;
+    batch2048) grid batch2048 diagnosis --variants default-batch2048 ;;
+    *) echo "$(date -u +%FT%TZ) unknown step $s" >> $S/queue.log ;;
+  esac
+done
 echo "$(date -u +%FT%TZ) queue done" >> $S/queue.log
