@@ -7,7 +7,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import sys
 from collections.abc import Callable
@@ -19,9 +18,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from kamma_jax import distributed
-from kamma_jax.envs import Randomization, episode_from_rest, full_torque_bound
+from kamma_jax.envs import episode_from_rest, full_torque_bound
 from kamma_jax.errors import ArgumentParser, finish, run_command
-from kamma_jax.packs import LoadedRun, load_run, make_env
+from kamma_jax.packs import LoadedRun, load_run, nominal_env
 from kamma_jax.rundir import RunDir, write_json
 from kamma_jax.trainer import agent_map
 
@@ -129,21 +128,13 @@ STABILITY_RULE = (
 GRADE_ORDER = ("stable", "late", "unstable")
 
 
-def nominal_env(run: LoadedRun) -> Any:
-    """The env of the SPEC §7 ramp: the run's robot with its training randomisation off, so runs
-    trained with and without DR are measured on the same robot (shifts: kamma_jax.robustness)."""
-    if not run.cfg.randomization.enabled:
-        return run.env
-    return make_env(dataclasses.replace(run.cfg, randomization=Randomization()))
-
-
 def evaluate_run(run_dir: str | Path, run: LoadedRun | None = None) -> dict[str, Any]:
     """Evaluate a run directory (its latest checkpoint, else a finished run's saved policies, or
     the in-memory `run` the trainer just finished) and write eval.json there (process 0 of
     several, after gathering every agent)."""
     run = run or load_run(run_dir)
-    env, trainer, params, specs, history = (nominal_env(run), run.trainer, run.policy_params,
-                                            run.specs, run.history)
+    env = nominal_env(run.cfg) if run.cfg.randomization.enabled else run.env
+    trainer, params, specs, history = run.trainer, run.policy_params, run.specs, run.history
     steps = run.cfg.robot.episode_steps
     rows = agent_rows(env, lambda p, o: trainer.deterministic_action(p[0], p[1], o),
                       (params, specs), steps)

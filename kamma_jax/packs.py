@@ -45,6 +45,12 @@ def make_env(cfg: C.ExperimentConfig) -> SkidSteerEnv:
     return SkidSteerEnv(cfg.robot, dataclasses.replace(cfg.task, action_dim=4), cfg.randomization)
 
 
+def nominal_env(cfg: C.ExperimentConfig) -> SkidSteerEnv:
+    """The env of the SPEC §7 ramp and of sim-to-sim: cfg's robot with its training randomisation
+    off, so runs trained with and without DR are measured on the same robot."""
+    return make_env(dataclasses.replace(cfg, randomization=C.Randomization()))
+
+
 @dataclass
 class Pack:
     """Variants, their agents, and the compiled trainer they share."""

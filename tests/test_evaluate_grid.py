@@ -6,13 +6,12 @@ import json
 import os
 import shutil
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 
 from kamma_jax import config as C
-from kamma_jax.evaluate import convergence, episode_metrics, evaluate_run, nominal_env, reference_rows
-from kamma_jax.packs import make_env
+from kamma_jax.evaluate import convergence, episode_metrics, evaluate_run, reference_rows
+from kamma_jax.packs import make_env, nominal_env
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -64,9 +63,8 @@ def test_a_dr_run_is_measured_on_the_nominal_robot(env):
         "enabled": True, "mass_scale": [2.0, 2.0], "friction_scale": [1, 1], "damping_scale": [1, 1],
         "inertia_scale": [1, 1], "torque_gain": [1, 1], "noise_v": [0, 0], "noise_omega": [0, 0],
         "latency_prob": 0.0}})
-    run = SimpleNamespace(cfg=cfg, env=make_env(cfg))
     te = lambda e: np.asarray(reference_rows(e, 10)["controller"]["tracking_error"])  # noqa: E731
-    nominal, heavy = te(nominal_env(run)), te(run.env)
+    nominal, heavy = te(nominal_env(cfg)), te(make_env(cfg))
     np.testing.assert_allclose(nominal, te(env), rtol=1e-6)
     # The Controller saturates over the first second: twice the mass, a slower run-up (+0.016).
     assert np.all(heavy > nominal + 0.01)
