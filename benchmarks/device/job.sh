@@ -4,17 +4,19 @@
 # KAMMA-GV and KAMMA 4D at 10 seeds (tuned grid); dr: issue 12's DR KAMMA-GV (its non-DR twin is
 # gv); throughput, cone: the trainer at 64 vs 16 updates and the friction cones' cost; nstep3,
 # diagnosis, batch2048: issue 10's diagnosis rows. Shift suites and sim2sim run on the CPU from
-# the policies that come back (kamma_jax.packs.load_run). Each step's log and results land in
+# the policies that come back (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds
+# instead of the grid's own count (e.g. 4d:5). Each step's log and results land in
 # /tmp/res/NAME; queue.log says what started and ended.
 cd /tmp/repo
 export PYTHONPATH=/tmp/site:. PYTHONUNBUFFERED=1
 S=/tmp/res; mkdir -p $S
 step() { local name=$1; shift; echo "$(date -u +%FT%TZ) start $name" >> $S/queue.log
   "$@" > $S/$name.log 2>&1; echo "$(date -u +%FT%TZ) end $name rc=$?" >> $S/queue.log; }
-grid() { local name=$1; shift; step "$name" python3 -m kamma_jax.grid "$@" --out $S/$name --no-progress; }
+grid() { local name=$1; shift; step "$name" python3 -m kamma_jax.grid "$@" --out $S/$name --no-progress $SEEDS; }
 nvidia-smi --query-gpu=name,memory.total --format=csv > $S/gpu.txt
 for s in $(cat $S/steps); do
-  case $s in
+  SEEDS=; [[ $s == *:* ]] && SEEDS="--seeds ${s#*:}"
+  case ${s%%:*} in
     gv) grid gv tuned --variants kamma-gv ;;
     4d) grid 4d tuned --variants kamma ;;
     dr) grid dr dr --variants kamma-gv-dr ;;
