@@ -156,10 +156,11 @@ def load_run(run_dir: str | Path) -> LoadedRun:
         if not (run.summary.is_file() and run.policy.is_dir()):
             raise UserError(f"{run.checkpoints} holds no complete checkpoint yet; let the run "
                             f"write one (python train.py --resume {run.root})")
+        params = restore_policy(run, pack)
         iterations = int(json.loads(run.summary.read_text())["iterations"])
-        return LoadedRun(pack.cfg, pack.env, pack.trainer, pack.specs, pack.labels,
-                         restore_policy(run, pack), metrics, iterations)
-    mngr = checkpointing.manager(run.checkpoints, pack.cfg.train.keep_checkpoints)
-    state = checkpointing.restore(mngr, step, pack.trainer.init(pack.specs))
-    return LoadedRun(pack.cfg, pack.env, pack.trainer, pack.specs, pack.labels,
-                     state.agent.policy_params, metrics, step * pack.cfg.chunk_iterations)
+    else:
+        mngr = checkpointing.manager(run.checkpoints, pack.cfg.train.keep_checkpoints)
+        params = checkpointing.restore(mngr, step, pack.trainer.init(pack.specs)).agent.policy_params
+        iterations = step * pack.cfg.chunk_iterations
+    return LoadedRun(pack.cfg, pack.env, pack.trainer, pack.specs, pack.labels, params, metrics,
+                     iterations)
