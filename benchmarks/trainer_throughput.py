@@ -15,7 +15,7 @@ from benchmarks.common import device_info, print_table, write_json
 from benchmarks.env_throughput import measure
 from kamma_jax import config as C
 from kamma_jax.envs import SkidSteerEnv
-from kamma_jax.trainer import AgentSpec, Trainer, stack_specs
+from kamma_jax.trainer import AgentSpec, Trainer, actor_period, stack_specs
 
 
 def trainer_rate(num_envs: int, updates: int, agents: int, iterations: int,
@@ -23,7 +23,7 @@ def trainer_rate(num_envs: int, updates: int, agents: int, iterations: int,
     cfg = C.override(base, [f"train.num_envs={num_envs}", f"agent.updates_per_step={updates}",
                             f"train.chunk_iterations={iterations}", "agent.learning_starts=512"])
     env = SkidSteerEnv(cfg.robot, cfg.task)
-    trainer = Trainer(env, cfg)
+    trainer = Trainer(env, cfg, actor_period=actor_period([cfg.agent]))
     specs = stack_specs([AgentSpec.from_config(cfg, cfg.train.seed + i) for i in range(agents)])
     t0 = time.perf_counter()
     state = trainer.init(specs)

@@ -146,27 +146,36 @@ class DDPG:
         return -jnp.mean(q) + hp.preact_penalty * jnp.mean(penalty)
 
     def update(self, agent: AgentState, batch: Transition, key: jax.Array, hp: CoreParams,
-               steps: jax.Array | None = None) -> tuple[AgentState, dict[str, jax.Array]]:
+               steps: jax.Array | None = None, actor: bool = True
+               ) -> tuple[AgentState, dict[str, jax.Array]]:
         """One critic step; every `policy_delay`-th call also one actor step (on the updated
-        critic) and a soft target update. `steps`: rewards summed per item of an n-step batch."""
+        critic) and a soft target update. `steps`: rewards summed per item of an n-step batch.
+        `actor=False` leaves the actor step out of the program: for calls the caller knows are
+        not due for any agent (`kamma_jax.trainer.actor_period`); its actor loss is NaN."""
         obs = normalization.apply(agent.obs_norm, batch.obs)
         next_obs = normalization.apply(agent.obs_norm, batch.next_obs)
         y = self._target(agent, batch, next_obs, key, hp, steps)
         (c_loss, q_mean), c_grad = jax.value_and_grad(self.critic_loss, has_aux=True)(
             agent.critic, obs, batch, y, hp)
         c_upd, critic_opt = self.critic_tx.update(c_grad, agent.critic_opt, agent.critic)
-        critic = optax.apply_updates(agent.critic, c_upd)
-        a_loss, a_grad = jax.value_and_grad(self.actor_loss)(agent.actor, critic, obs, hp)
+        new = agent.replace(critic=optax.apply_updates(agent.critic, c_upd), critic_opt=critic_opt,
+                            updates=agent.updates + 1)
+        a_loss = jnp.float32(jnp.nan)
+        if actor:
+            new, a_loss = self._actor_step(new, obs, hp, agent.updates % hp.policy_delay == 0)
+        return new, {"critic_loss": c_loss / hp.reward_scale**2, "actor_loss": a_loss,
+                     "q_mean": q_mean / hp.reward_scale}
+
+    def _actor_step(self, agent: AgentState, obs: jax.Array, hp: CoreParams, now: jax.Array
+                    ) -> tuple[AgentState, jax.Array]:
+        """The actor step and soft target update, kept only where `now` (the TD3 delay)."""
+        a_loss, a_grad = jax.value_and_grad(self.actor_loss)(agent.actor, agent.critic, obs, hp)
         a_upd, actor_opt = self.actor_tx.update(a_grad, agent.actor_opt, agent.actor)
         actor = optax.apply_updates(agent.actor, a_upd)
-        now = agent.updates % hp.policy_delay == 0
         keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(now, n, o), new, old)  # noqa: E731
         actor, actor_opt = keep(actor, agent.actor), keep(actor_opt, agent.actor_opt)
         tau = jnp.where(now, hp.tau, 0.0)
-        target_actor = optax.incremental_update(actor, agent.target_actor, tau)
-        target_critic = optax.incremental_update(critic, agent.target_critic, tau)
-        new = agent.replace(actor=actor, critic=critic, target_actor=target_actor,
-                            target_critic=target_critic, actor_opt=actor_opt,
-                            critic_opt=critic_opt, updates=agent.updates + 1)
-        return new, {"critic_loss": c_loss / hp.reward_scale**2, "actor_loss": a_loss,
-                     "q_mean": q_mean / hp.reward_scale}
+        return agent.replace(
+            actor=actor, actor_opt=actor_opt,
+            target_actor=optax.incremental_update(actor, agent.target_actor, tau),
+            target_critic=optax.incremental_update(agent.critic, agent.target_critic, tau)), a_loss

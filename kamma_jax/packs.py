@@ -21,7 +21,7 @@ from kamma_jax.envs import SkidSteerEnv
 from kamma_jax.errors import UserError, one_line
 from kamma_jax.run_logging import history
 from kamma_jax.rundir import RunDir, Variant, read_variants
-from kamma_jax.trainer import AgentSpec, Trainer, stack_specs
+from kamma_jax.trainer import AgentSpec, Trainer, actor_period, stack_specs
 
 STATIC_AGENT_FIELDS = ("hidden", "actor_lr", "critic_lr", "batch_size", "updates_per_step",
                        "n_step", "learning_starts", "critic_heads")
@@ -80,7 +80,7 @@ def build_pack(variants: list[Variant]) -> Pack:
                             f" {', '.join(diff)} differ")
     allocated = max(v.cfg.agent.replay_capacity for v in variants)
     env = make_env(base)
-    trainer = Trainer(env, base, allocated)
+    trainer = Trainer(env, base, allocated, actor_period(v.cfg.agent for v in variants))
     specs, labels = [], []
     for v in variants:
         for s in v.seeds:

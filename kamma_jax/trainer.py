@@ -19,7 +19,8 @@ iteration's, so a clock-driven agent trains exactly as without probes.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Iterable
 from typing import Any, Protocol
 
 import jax
@@ -28,7 +29,7 @@ from flax import struct
 from jax.sharding import Mesh, PartitionSpec
 
 from kamma_jax import curricula, handover, learners, normalization, replay, schedules
-from kamma_jax.config import ExperimentConfig
+from kamma_jax.config import AgentConfig, ExperimentConfig
 from kamma_jax.ddpg import DDPG, AgentState, CoreParams, PolicyParams
 
 WHEELS = ("fl", "rl", "fr", "rr")
@@ -143,6 +144,12 @@ def _select_rows(done: jax.Array, fresh: Any, old: Any) -> Any:
     return jax.tree.map(pick, fresh, old)
 
 
+def actor_period(agents: Iterable[AgentConfig]) -> int:
+    """The largest number of updates dividing every agent's actor-step period (TD3: its delay;
+    DDPG: 1), which `Trainer` compiles the actor step around."""
+    return math.gcd(*(a.policy_delay if a.core == "td3" else 1 for a in agents))
+
+
 class Trainer:
     """Builds the jitted `init` and `run_chunk` for one shape-defining configuration.
 
@@ -151,7 +158,11 @@ class Trainer:
     agent's capacity).
     """
 
-    def __init__(self, env: TrackingEnv, cfg: ExperimentConfig, allocated: int | None = None):
+    def __init__(self, env: TrackingEnv, cfg: ExperimentConfig, allocated: int | None = None,
+                 actor_period: int = 1):
+        """`actor_period`: a number that divides every packed agent's TD3 delay (1 for DDPG;
+        `actor_period(configs)`); the actor step is compiled only into the updates it can be due
+        at, instead of computed at every update and discarded where not due."""
         self.env, self.cfg = env, cfg
         self.num_envs = cfg.train.num_envs
         self.probe_pairs = cfg.probe.envs
@@ -164,6 +175,7 @@ class Trainer:
         self.batch_size = cfg.agent.batch_size
         self.updates = cfg.agent.updates_per_step
         self.n_step = cfg.agent.n_step
+        self.actor_period = math.gcd(actor_period, self.updates)
         # n-step starts need their n - 1 successors stored (replay.sample_n)
         self.learning_starts = max(cfg.agent.learning_starts, cfg.agent.batch_size,
                                    (self.n_step - 1) * self.num_envs + 1)
@@ -272,16 +284,26 @@ class Trainer:
         terminal = nxt.done * (1.0 - truncated * spec.bootstrap_truncation)
         buffer = replay.add(ts.replay, replay.Transition(obs, u, r, nxt.obs, terminal, truncated))
 
-        def update(agent, k):
+        def update(agent, k, actor):
             k_batch, k_target = jax.random.split(k)
             if self.n_step == 1:
                 return self.ddpg.update(agent, replay.sample(buffer, k_batch, self.batch_size),
-                                        k_target, spec.core)
+                                        k_target, spec.core, actor=actor)
             batch, steps = replay.sample_n(buffer, k_batch, self.batch_size, self.n_step,
                                            self.num_envs, spec.core.gamma)
-            return self.ddpg.update(agent, batch, k_target, spec.core, steps)
+            return self.ddpg.update(agent, batch, k_target, spec.core, steps, actor)
 
-        agent, losses = jax.lax.scan(update, agent0, jax.random.split(k_upd, self.updates))
+        def group(agent, ks):
+            """`actor_period` updates; only the first can be due an actor step (see __init__)."""
+            ms = []
+            for j in range(self.actor_period):
+                agent, m = update(agent, ks[j], j == 0)
+                ms.append(m)
+            return agent, {**ms[-1], "actor_loss": ms[0]["actor_loss"]}
+
+        keys = jax.random.split(k_upd, self.updates)
+        keys = keys.reshape((self.updates // self.actor_period, self.actor_period) + keys.shape[1:])
+        agent, losses = jax.lax.scan(group, agent0, keys)
         ready = buffer.size >= self.learning_starts
         agent = jax.tree.map(lambda n, o: jnp.where(ready, n, o), agent, agent0)
         losses = jax.tree.map(lambda x: jnp.where(ready, x[-1], jnp.nan), losses)

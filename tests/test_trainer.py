@@ -7,7 +7,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from kamma_jax.trainer import AgentSpec, stack_specs
+from kamma_jax import config as C
+from kamma_jax.packs import make_env
+from kamma_jax.trainer import AgentSpec, Trainer, actor_period, stack_specs
 from tests.conftest import with_algo
 
 
@@ -64,6 +66,28 @@ def test_same_seed_gives_identical_results(tiny_trainer, tiny_cfg, three_seeds):
         state, _ = tiny_trainer.run_chunk(state, specs, 25)
     for a, b in zip(leaves(state.agent), leaves(three_seeds[1].agent), strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_actor_period_divides_every_packed_agents_delay():
+    td3 = lambda d: C.AgentConfig(core="td3", policy_delay=d)  # noqa: E731
+    assert actor_period([td3(2)]) == 2
+    assert actor_period([td3(2), td3(4)]) == 2
+    assert actor_period([td3(2), td3(3)]) == 1
+    assert actor_period([td3(2), C.AgentConfig(core="ddpg", policy_delay=2)]) == 1
+
+
+def test_actor_steps_left_out_where_not_due_change_nothing(tiny_cfg, three_seeds):
+    """TD3 with delay 2: compiling the actor step only into every second update gives the agent
+    that computing it at every update and discarding it gives (the chunk of `three_seeds`)."""
+    trainer = Trainer(make_env(tiny_cfg), tiny_cfg, actor_period=2)
+    assert trainer.actor_period == 2
+    specs = three_seeds[0]
+    state = trainer.init(specs)
+    for _ in range(4):
+        state, m = trainer.run_chunk(state, specs, 25)
+    assert np.all(np.isfinite(np.asarray(m["actor_loss"])))
+    for a, b in zip(leaves(state.agent), leaves(three_seeds[1].agent), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
 
 
 @pytest.fixture(scope="module")
