@@ -291,7 +291,7 @@ class Trainer:
                                         k_target, spec.core, actor=actor)
             batch, steps = replay.sample_n(buffer, k_batch, self.batch_size, self.n_step,
                                            self.num_envs, spec.core.gamma)
-            return self.ddpg.update(agent, batch, k_target, spec.core, steps, actor)
+            return self.ddpg.update(agent, batch, k_target, spec.core, steps, actor=actor)
 
         def group(agent, ks):
             """`actor_period` updates; only the first can be due an actor step (see __init__)."""
