@@ -47,6 +47,10 @@ class AgentConfig:
                                    default=(512, 512, 128))
     actor_lr: float = _doc("Adam learning rate of the actor", default=3e-4)
     critic_lr: float = _doc("Adam learning rate of the critic", default=1e-3)
+    lr_final: float = _doc(
+        "both learning rates at the end of training as a fraction of actor_lr and critic_lr, "
+        "annealed along a cosine over the run's gradient updates (FastTD3's cosine annealing; "
+        "1 keeps them constant, as SPEC §5)", default=1.0)
     batch_size: int = _doc("transitions per gradient update", default=512)
     replay_capacity: int = _doc("ring replay capacity; the oldest transitions are overwritten first",
                                 default=1_000_000)
@@ -118,6 +122,8 @@ class AgentConfig:
             raise ValueError(f"agent.critics must be 0 (auto), 1 or 2, got {self.critics!r}")
         if self.core == "td3" and self.critics == 1:
             raise ValueError("agent.core 'td3' needs two critic heads; set agent.critics to 0 or 2")
+        if not isinstance(self.lr_final, (int, float)) or not 0 <= self.lr_final <= 1:
+            raise ValueError(f"agent.lr_final must be a fraction in [0, 1], got {self.lr_final!r}")
         for name in ("actor_preact_penalty", "noise_std_max", "target_noise",
                      "target_noise_clip"):
             value = getattr(self, name)

@@ -13,6 +13,9 @@ and TD3 agents with or without LayerNorm, reward scaling or a bounded target sha
   per-step reward over (1 - gamma) bounds every return, so a target above it is an artefact.
 - `preact_penalty`: weight of the mean squared actor pre-activation in the actor loss, so a
   sigmoid output cannot stick at 0 or 1 where its gradient vanishes.
+- `lr_final`, `lr_horizon`: both learning rates follow a cosine from 1 to `lr_final` times their
+  Adam value over `lr_horizon` critic updates (optax's `cosine_decay_schedule` with alpha =
+  lr_final), applied as a factor on Adam's step, so the optimiser state is Adam's own.
 """
 
 from __future__ import annotations
@@ -69,10 +72,15 @@ class CoreParams:
     q_max: jax.Array
     preact_penalty: jax.Array
     action_mask: jax.Array
+    lr_final: jax.Array
+    lr_horizon: jax.Array
 
     @classmethod
-    def from_config(cls, cfg: AgentConfig, action_mask: jax.Array, max_reward: float) -> CoreParams:
-        """`max_reward`: the largest reward a step can store (the task's bonus)."""
+    def from_config(cls, cfg: AgentConfig, action_mask: jax.Array, max_reward: float,
+                    total_updates: int = 1) -> CoreParams:
+        """`max_reward`: the largest reward a step can store (the task's bonus);
+        `total_updates`: critic updates of the whole run, the learning-rate anneal's horizon
+        (it matters only where cfg.lr_final < 1)."""
         f = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
         td3 = cfg.core == "td3"
         q_max = cfg.reward_scale * max(max_reward, 0.0) / (1.0 - cfg.gamma) if (
@@ -80,7 +88,13 @@ class CoreParams:
         return cls(f(cfg.gamma), f(cfg.tau), f(td3), f(cfg.critic_layernorm),
                    f(cfg.target_noise if td3 else 0.0), f(cfg.target_noise_clip),
                    jnp.asarray(cfg.policy_delay if td3 else 1, jnp.int32), f(cfg.reward_scale),
-                   f(q_max), f(cfg.actor_preact_penalty), action_mask)
+                   f(q_max), f(cfg.actor_preact_penalty), action_mask, f(cfg.lr_final),
+                   f(max(total_updates, 1)))
+
+    def lr_factor(self, updates: jax.Array) -> jax.Array:
+        """Learning-rate multiplier after `updates` critic updates: cosine from 1 to lr_final."""
+        done = jnp.minimum(updates.astype(jnp.float32) / self.lr_horizon, 1.0)
+        return self.lr_final + (1.0 - self.lr_final) * 0.5 * (1.0 + jnp.cos(jnp.pi * done))
 
 
 class DDPG:
@@ -158,6 +172,7 @@ class DDPG:
         (c_loss, q_mean), c_grad = jax.value_and_grad(self.critic_loss, has_aux=True)(
             agent.critic, obs, batch, y, hp)
         c_upd, critic_opt = self.critic_tx.update(c_grad, agent.critic_opt, agent.critic)
+        c_upd = _scaled(c_upd, hp.lr_factor(agent.updates))
         new = agent.replace(critic=optax.apply_updates(agent.critic, c_upd), critic_opt=critic_opt,
                             updates=agent.updates + 1)
         a_loss = jnp.float32(jnp.nan)
@@ -171,7 +186,7 @@ class DDPG:
         """The actor step and soft target update, kept only where `now` (the TD3 delay)."""
         a_loss, a_grad = jax.value_and_grad(self.actor_loss)(agent.actor, agent.critic, obs, hp)
         a_upd, actor_opt = self.actor_tx.update(a_grad, agent.actor_opt, agent.actor)
-        actor = optax.apply_updates(agent.actor, a_upd)
+        actor = optax.apply_updates(agent.actor, _scaled(a_upd, hp.lr_factor(agent.updates)))
         keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(now, n, o), new, old)  # noqa: E731
         actor, actor_opt = keep(actor, agent.actor), keep(actor_opt, agent.actor_opt)
         tau = jnp.where(now, hp.tau, 0.0)
@@ -179,3 +194,8 @@ class DDPG:
             actor=actor, actor_opt=actor_opt,
             target_actor=optax.incremental_update(actor, agent.target_actor, tau),
             target_critic=optax.incremental_update(agent.critic, agent.target_critic, tau)), a_loss
+
+
+def _scaled(updates: dict, factor: jax.Array) -> dict:
+    """Adam's step times the learning-rate factor (Adam's step is linear in its rate)."""
+    return jax.tree.map(lambda u: u * factor, updates)

@@ -26,6 +26,7 @@ ROOT = Path(__file__).resolve().parent.parent
      r"agent.learning_starts \(20000\) must not exceed agent.replay_capacity \(10000\)"),
     ({"agent": {"hidden": [64, -1]}}, "agent.hidden"),
     ({"agent": {"tau": 1.5}}, "agent.tau"),
+    ({"agent": {"lr_final": 1.5}}, r"agent.lr_final must be a fraction in \[0, 1\], got 1.5"),
     ({"agent": {"noise_std": -0.1}}, "agent.noise_std"),
     ({"agent": {"updates_per_step": 0}}, "agent.updates_per_step"),
     ({"train": {"num_envs": 0}}, "train.num_envs must be a positive number"),
@@ -166,10 +167,11 @@ def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
         assert grid.variants and all(len(grid.seeds_of(v)) >= 1 for v in grid.variants), f
     # Their files say every row shares one compiled program (agent.critics=2 everywhere) but the
     # diagnosis rows that change array shapes (3-step returns, 64 updates, batch 2048) and the
-    # small grid's domain-randomised row.
+    # small grid's domain-randomised row; the anneal grid's rates are traced (one program).
     shaped = [["default-upd64"], ["default-batch2048"], ["default-nstep3"]]
     for name, agents, own in (("diagnosis", 21 * 5 + 2 * 10, shaped),
-                              ("small-cpu", 5 * 5, [["default-gv-dr"]])):
+                              ("small-cpu", 5 * 5, [["default-gv-dr"]]),
+                              ("anneal", 3 * 10, [])):
         grid = load_grid(name)
         groups = packs(grid, None)
         assert len(groups) == 1 + len(own) and groups[1:] == own, name

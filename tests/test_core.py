@@ -196,3 +196,29 @@ def test_n_step_target_discounts_by_gamma_to_the_steps_summed():
     steps = jnp.tile(jnp.array([1, 2, 3, 4]), 8)
     y = ddpg._target(agent, b, b.next_obs, jax.random.PRNGKey(0), hp, steps)
     np.testing.assert_allclose(y, np.asarray(one) * 0.9 ** (np.asarray(steps) - 1.0), rtol=1e-5)
+
+
+def test_learning_rates_follow_the_cosine_anneal():
+    # Cosine from 1 to lr_final = 0.1 over 100 updates: 0.1 + 0.9 (1 + cos(pi t / 100)) / 2.
+    cfg, ddpg, agent = _agent(lr_final=0.1)
+    hp = CoreParams.from_config(cfg, jnp.ones(4), BONUS, total_updates=100)
+    for t, want in ((0, 1.0), (25, 0.1 + 0.9 * (1 + np.sqrt(0.5)) / 2), (50, 0.55), (100, 0.1),
+                    (400, 0.1)):
+        assert float(hp.lr_factor(jnp.int32(t))) == pytest.approx(want, rel=1e-6)
+    # Adam's step is linear in its rate: halfway, both networks move 0.55 x the constant-rate step
+    # (the actor on the same critic: in `update` it steps on the critic just updated).
+    leaf = lambda t: np.asarray(jax.tree.leaves(t)[0])  # noqa: E731
+    mid = agent.replace(updates=jnp.int32(50))
+    const = CoreParams.from_config(dataclasses.replace(cfg, lr_final=1.0), jnp.ones(4), BONUS,
+                                   total_updates=100)
+    b = _batch()
+    steps = {
+        "critic": [leaf(ddpg.update(mid, b, jax.random.PRNGKey(0), p, actor=False)[0].critic)
+                   for p in (hp, const)],
+        "actor": [leaf(ddpg._actor_step(mid, b.obs, p, jnp.bool_(True))[0].actor)
+                  for p in (hp, const)]}
+    for name, (annealed, plain) in steps.items():
+        full = plain - leaf(getattr(agent, name))
+        assert np.abs(full).max() > 0
+        np.testing.assert_allclose(annealed - leaf(getattr(agent, name)), 0.55 * full, rtol=1e-4,
+                                   atol=1e-9)
