@@ -2,12 +2,13 @@
 # The GPU sweep, started by benchmarks/device/call.sh in the background: runs the steps named in
 # /tmp/res/steps (call.sh's second argument) in that order. gv, 4d: the project default's
 # KAMMA-GV and KAMMA 4D at 10 seeds (tuned grid); anneal: KAMMA 4D and KAMMA-GV with
-# cosine-annealed learning rates (configs/grids/anneal.yaml, 20 agents in one program); dr: issue 12's DR
-# KAMMA-GV (its non-DR twin is gv); throughput, cone: the trainer at 64 vs 16 updates and the friction cones' cost; nstep3,
-# diagnosis, batch2048: issue 10's diagnosis rows. Shift suites and sim2sim run on the CPU from
-# the policies that come back (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds
-# instead of the grid's own count (e.g. 4d:5). Each step's log and results land in
-# /tmp/res/NAME; queue.log says what started and ended.
+# cosine-annealed learning rates (configs/grids/anneal.yaml, 20 agents in one program); dr:
+# issue 12's DR KAMMA-GV (its non-DR twin is gv); throughput, cone: the trainer at 64 vs 16
+# updates and the friction cones' cost; nstep3, diagnosis, batch2048: issue 10's diagnosis rows.
+# Shift suites and sim2sim run on the CPU from the policies that come back
+# (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds instead of the grid's own count
+# (e.g. 4d:5). Each step's log and results land in /tmp/res/NAME; queue.log says what started
+# and ended.
 cd /tmp/repo
 export PYTHONPATH=/tmp/site:. PYTHONUNBUFFERED=1
 S=/tmp/res; mkdir -p $S
