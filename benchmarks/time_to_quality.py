@@ -220,9 +220,9 @@ def ramp_errors(env: Any, act: Callable[[Any, jax.Array], jax.Array],
         return jax.vmap(lambda p: rollout(env, lambda o: act(p, o), cmds, steps))(params)
 
     def score(params: Any) -> np.ndarray:
-        speeds, torques = run(params)
-        m = episode_metrics(np.asarray(speeds), np.asarray(torques), np.asarray(cmds)[None],
-                            env.dt)
+        ep = run(params)
+        m = episode_metrics(np.asarray(ep.speed), np.asarray(ep.torques), np.asarray(cmds)[None],
+                            env.dt, np.asarray(ep.reward))
         return m["tracking_error"].mean(-1)
 
     return score

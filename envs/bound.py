@@ -4,6 +4,7 @@ tracking error any admissible policy reaches."""
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -15,18 +16,28 @@ EPISODE_SEED = 0
 randomisation on, the drawn physics)."""
 
 
+class Episode(NamedTuple):
+    """Per control step of one episode: forward speed, commanded torques (steps, 4), yaw rate
+    and the environment reward r_env (SPEC §3, no guidance)."""
+
+    speed: jax.Array
+    torques: jax.Array
+    yaw_rate: jax.Array
+    reward: jax.Array
+
+
 def episode_from_rest(env: SkidSteerEnv, policy: Callable[[jax.Array], jax.Array],
-                      command: jax.Array, steps: int) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """Speed (steps,), commanded torques (steps, 4) and yaw rate (steps,) after each control step
-    of one episode from rest with speed command `command` (yaw 0); `policy` maps an observation
-    to the env's brax action. The torques are the applied ones unless randomisation scales or
-    delays them. Pure: vmap it over commands or policies."""
+                      command: jax.Array, steps: int) -> Episode:
+    """One episode from rest with speed command `command` (yaw 0), after each control step;
+    `policy` maps an observation to the env's brax action. The torques are the applied ones
+    unless randomisation scales or delays them. Pure: vmap it over commands or policies."""
     state = env.reset_to(jax.random.PRNGKey(EPISODE_SEED),
                          jnp.stack([jnp.asarray(command, jnp.float32), jnp.float32(0.0)]))
 
     def step(state, _):
         state = env.step(state, policy(state.obs))
-        return state, (state.info["speed"], state.info["torques"], state.info["yaw_rate"])
+        return state, Episode(state.info["speed"], state.info["torques"], state.info["yaw_rate"],
+                              state.reward)
 
     return jax.lax.scan(step, state, None, length=steps)[1]
 

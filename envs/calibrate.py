@@ -121,7 +121,7 @@ def main() -> None:
     print("\n## Expert (Controller) and full-torque bound on the ramp linspace(1, 2, 50)")
     cmds = np.linspace(1.0, 2.0, 50)
     run = jax.jit(jax.vmap(lambda c: episode_from_rest(env, env.expert_action, c, 100)))
-    speeds, torques, yaw = (np.asarray(x) for x in run(jnp.asarray(cmds, jnp.float32)))
+    speeds, torques, yaw, _ = (np.asarray(x) for x in run(jnp.asarray(cmds, jnp.float32)))
     err = np.abs(cmds[:, None] - speeds)
     smooth = np.sum(np.diff(torques, axis=1) ** 2, axis=-1).mean(1)
     bound = np.asarray(jax.jit(lambda c: full_torque_bound(env, c))(jnp.asarray(cmds)))

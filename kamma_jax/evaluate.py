@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from kamma_jax import distributed
-from kamma_jax.envs import episode_from_rest, full_torque_bound
+from kamma_jax.envs import Episode, episode_from_rest, full_torque_bound
 from kamma_jax.errors import ArgumentParser, finish, run_command
 from kamma_jax.packs import LoadedRun, load_run, nominal_env
 from kamma_jax.rundir import RunDir, write_json
@@ -26,7 +26,7 @@ from kamma_jax.trainer import agent_map
 
 RAMP = (1.0, 2.0, 50)
 """Evaluation commands: linspace(1.0, 2.0, 50) m/s, yaw rate 0."""
-METRICS = ("tracking_error", "smoothness", "steady_state_error", "rise_time")
+METRICS = ("tracking_error", "smoothness", "steady_state_error", "rise_time", "env_return")
 STEADY_SECONDS = 3.0
 RISE_FRACTION = 0.05
 
@@ -37,18 +37,17 @@ def ramp_commands(ramp: tuple[float, float, int] = RAMP) -> np.ndarray:
 
 
 def rollout(env: Any, policy: Callable[[jax.Array], jax.Array], commands: jax.Array,
-            steps: int) -> tuple[jax.Array, jax.Array]:
-    """Speeds (n, steps) and applied torques (n, steps, 4) of one episode per command, from rest.
-
-    `policy` maps one observation to the env's brax action; no noise, no expert.
-    """
-    speeds, torques, _ = jax.vmap(lambda c: episode_from_rest(env, policy, c, steps))(commands)
-    return speeds, torques
+            steps: int) -> Episode:
+    """One episode per command from rest (fields (n, steps, ...)); `policy` maps one observation
+    to the env's brax action; no noise, no expert."""
+    return jax.vmap(lambda c: episode_from_rest(env, policy, c, steps))(commands)
 
 
 def episode_metrics(speeds: np.ndarray, torques: np.ndarray, commands: np.ndarray,
-                    dt: float) -> dict[str, np.ndarray]:
-    """Per episode: tracking error, smoothness, steady-state error (last 3 s), rise time (s).
+                    dt: float, rewards: np.ndarray) -> dict[str, np.ndarray]:
+    """Per episode: tracking error, smoothness, steady-state error (last 3 s), rise time (s) and
+    the environment return (undiscounted sum of r_env, the learners' own objective: it tells
+    whether a policy that tracks worse than the Controller also scores worse on the reward).
 
     Rise time is the first time |v_cmd - v| <= 5 % of v_cmd, NaN when never reached.
     """
@@ -59,7 +58,8 @@ def episode_metrics(speeds: np.ndarray, torques: np.ndarray, commands: np.ndarra
     first = np.argmax(within, axis=-1)
     rise = np.where(within.any(axis=-1), (first + 1) * dt, np.nan)
     return {"tracking_error": err.mean(-1), "smoothness": diffs.mean(-1),
-            "steady_state_error": err[..., -last:].mean(-1), "rise_time": rise}
+            "steady_state_error": err[..., -last:].mean(-1), "rise_time": rise,
+            "env_return": np.asarray(rewards).sum(-1)}
 
 
 def _jsonable(x: Any) -> Any:
@@ -76,8 +76,9 @@ def _jsonable(x: Any) -> Any:
 def reference_rows(env: Any, steps: int) -> dict[str, Any]:
     """The expert Controller's per-episode metrics and the full-torque bound on the ramp."""
     cmds = jnp.asarray(ramp_commands(), jnp.float32)
-    speeds, torques = jax.jit(lambda c: rollout(env, env.expert_action, c, steps))(cmds)
-    ctrl = episode_metrics(np.asarray(speeds), np.asarray(torques), np.asarray(cmds), env.dt)
+    ep = jax.jit(lambda c: rollout(env, env.expert_action, c, steps))(cmds)
+    ctrl = episode_metrics(np.asarray(ep.speed), np.asarray(ep.torques), np.asarray(cmds), env.dt,
+                           np.asarray(ep.reward))
     bound = np.asarray(jax.jit(lambda c: full_torque_bound(env, c))(cmds))
     return {"controller": ctrl, "full_torque_bound": bound}
 
@@ -92,9 +93,9 @@ def agent_rows(env: Any, act: Callable[[Any, jax.Array], jax.Array], params: Any
     def run(params):
         return agent_map(lambda p: rollout(env, lambda o: act(p, o), cmds, steps), mesh)(params)
 
-    speeds, torques = distributed.gather(run(params))  # each process rolls out its own agents
-    return episode_metrics(np.asarray(speeds), np.asarray(torques), np.asarray(cmds)[None],
-                           env.dt) | {"speeds": np.asarray(speeds)}
+    ep = distributed.gather(run(params))  # each process rolls out its own agents
+    return episode_metrics(np.asarray(ep.speed), np.asarray(ep.torques), np.asarray(cmds)[None],
+                           env.dt, np.asarray(ep.reward)) | {"speeds": np.asarray(ep.speed)}
 
 
 def convergence(rewards: np.ndarray, episodes: np.ndarray) -> dict[str, Any]:

@@ -128,9 +128,10 @@ def evaluate_shift(run: LoadedRun, run_dir: str | Path, shift: Shift) -> dict[st
         return jnp.where(controller, run.env.expert_action(obs),
                          run.trainer.deterministic_action(p[0], p[1], obs))
 
-    speeds, torques = jax.jit(jax.vmap(lambda p, c: rollout(
+    ep = jax.jit(jax.vmap(lambda p, c: rollout(
         env, lambda o: act(p, c, o), cmds, cfg.robot.episode_steps)))(params, is_controller)
-    rows = episode_metrics(np.asarray(speeds), np.asarray(torques), np.asarray(cmds)[None], env.dt)
+    rows = episode_metrics(np.asarray(ep.speed), np.asarray(ep.torques), np.asarray(cmds)[None],
+                           env.dt, np.asarray(ep.reward))
     policy_err = rows["tracking_error"][:n]
     ctrl_err = float(rows["tracking_error"][n].mean())
     out = {"shift": shift.name, "settings": dict(shift.settings), "run": run.cfg.name,

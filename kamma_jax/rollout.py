@@ -39,8 +39,8 @@ VIDEO_FPS = 20
 
 
 def episodes(pi: policy_lib.Policy, v_cmd: float) -> dict[str, dict[str, np.ndarray]]:
-    """Speed (steps,), torques (steps, 4) and yaw rate (steps,) of the agent's and the
-    Controller's episode from rest on `v_cmd`."""
+    """Speed (steps,), torques (steps, 4), yaw rate (steps,) and reward (steps,) of the agent's
+    and the Controller's episode from rest on `v_cmd`."""
     return jax.tree.map(np.asarray, _episodes_fn(pi.env, pi.apply, pi.cfg.robot.episode_steps)(
         pi.params, jnp.float32(v_cmd)))
 
@@ -51,8 +51,7 @@ def _episodes_fn(env: Any, apply: Callable[[Any, jax.Array], jax.Array], steps: 
     @jax.jit
     def both(params, v):
         acts = {"agent": lambda obs: apply(params, obs), "controller": env.expert_action}
-        return {name: dict(zip(("speed", "torques", "yaw_rate"),
-                               episode_from_rest(env, act, v, steps), strict=True))
+        return {name: episode_from_rest(env, act, v, steps)._asdict()
                 for name, act in acts.items()}
 
     return both

@@ -22,7 +22,9 @@ def test_metrics_on_a_hand_made_trajectory():
     speeds = np.concatenate([0.04 * np.arange(1, 26), np.ones(15)])[None]
     torques = np.zeros((1, 40, 4))
     torques[0, 25:, :] = 1.0  # one jump of 1 N m on four wheels: sum of squares 4, once
-    m = episode_metrics(speeds, torques, np.array([1.0]), dt)
+    rewards = -np.linspace(1.0, 40.0, 40)[None]  # -1, -2, ..., -40: sum -820
+    m = episode_metrics(speeds, torques, np.array([1.0]), dt, rewards)
+    np.testing.assert_allclose(m["env_return"], [-820.0])
     # errors 1 - 0.04 k, k = 1..25: sum 25 - 0.04 * 325 = 12, over 40 steps.
     np.testing.assert_allclose(m["tracking_error"], [12 / 40])
     np.testing.assert_allclose(m["smoothness"], [4.0 / 39])
@@ -30,7 +32,7 @@ def test_metrics_on_a_hand_made_trajectory():
     np.testing.assert_allclose(m["steady_state_error"], [4.2 / 30])
     # within 5 % (speed >= 0.95) first at k = 24: t = 2.4 s.
     np.testing.assert_allclose(m["rise_time"], [2.4])
-    never = episode_metrics(np.full((1, 40), 0.5), torques, np.array([1.0]), dt)
+    never = episode_metrics(np.full((1, 40), 0.5), torques, np.array([1.0]), dt, rewards)
     assert np.isnan(never["rise_time"][0])
     np.testing.assert_allclose(never["steady_state_error"], [0.5])
 
