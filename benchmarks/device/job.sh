@@ -1,8 +1,8 @@
 #!/bin/bash
 # The GPU sweep, started by benchmarks/device/call.sh in the background: runs the steps named in
 # /tmp/res/steps (call.sh's second argument) in that order. gv, 4d: the project default's
-# KAMMA-GV and KAMMA 4D at 10 seeds (tuned grid); anneal: KAMMA 4D and KAMMA-GV with
-# cosine-annealed learning rates (configs/grids/anneal.yaml, 20 agents in one program); dr:
+# KAMMA-GV and KAMMA 4D at 10 seeds (tuned grid); gvcos, 4dcos: KAMMA-GV and KAMMA 4D
+# with cosine-annealed learning rates (configs/grids/anneal.yaml; seeds of gv and 4d); dr:
 # issue 12's DR KAMMA-GV (its non-DR twin is gv); throughput, cone: the trainer at 64 vs 16
 # updates and the friction cones' cost; nstep3, diagnosis, batch2048: issue 10's diagnosis rows.
 # Shift suites and sim2sim run on the CPU from the policies that come back
@@ -21,7 +21,8 @@ for s in $(cat $S/steps); do
   case ${s%%:*} in
     gv) grid gv tuned --variants kamma-gv ;;
     4d) grid 4d tuned --variants kamma ;;
-    anneal) grid anneal anneal --variants kamma-lrcos kamma-gv-lrcos ;;
+    gvcos) grid gvcos anneal --variants kamma-gv-lrcos ;;
+    4dcos) grid 4dcos anneal --variants kamma-lrcos ;;
     dr) grid dr dr --variants kamma-gv-dr ;;
     throughput) step throughput python3 -m benchmarks.trainer_throughput --envs 256 --updates 64 16 \
       --iterations 20 --json $S/trainer_throughput.json ;;
