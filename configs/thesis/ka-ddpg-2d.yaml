@@ -11,6 +11,7 @@ agent:
   hidden: [512, 512, 128]
   actor_lr: 0.0003
   critic_lr: 0.001
+  lr_final: 1.0
   batch_size: 512
   noise_std: 0.1
   noise_std_max: 0.0
