@@ -19,7 +19,7 @@ CURRICULA = ("none", "gv", "bd")
 SCHEDULES = ("linear", "exponential", "staged")
 GUIDE_NORMS = ("norm", "squared")
 CORES = ("ddpg", "td3")
-TRIGGERS = ("clock", "performance")
+TRIGGERS = ("clock", "performance", "earliest")
 MASKED_ALGOS = ("kamma", "kamma-il")
 """Learners whose expert acts by KAMMA's Bernoulli mask (the only ones the Q-filter applies to)."""
 
@@ -156,7 +156,9 @@ class ScheduleConfig:
     trigger: str = _doc(
         "clock: p_t follows `kind` over decay_steps (the thesis); performance: p starts at p_max "
         "and moves by p_step at each probe decision (handover_ratio, takeback_ratio; needs "
-        "probe.envs > 0; docs/adaptive.md)", default="clock")
+        "probe.envs > 0; docs/adaptive.md); earliest: the lower of the two, so the expert "
+        "leaves by the clock at the latest and sooner once the learner beats it",
+        default="clock")
     p_max: float = _doc(
         "performance: highest p and its start. Below 1, because at p = 1 KAMMA stores zero "
         "reward on every step and the learner could never earn the first step down",
@@ -200,7 +202,8 @@ class CurriculumConfig:
     trigger: str = _doc(
         "clock: GV widens and BD drifts over horizon_steps (the thesis); performance: they "
         "advance by level_step at each probe decision the learner passes (advance_ratio; needs "
-        "probe.envs > 0 and kind gv or bd; docs/adaptive.md)", default="clock")
+        "probe.envs > 0 and kind gv or bd; docs/adaptive.md); earliest: the further of the two, "
+        "so the curriculum is complete by the clock at the latest", default="clock")
     level_step: float = _doc(
         "performance: progress added per passed decision (0: narrowest / modes together, 1: "
         "widest / modes at v_low and v_high)", default=0.1)
@@ -214,8 +217,8 @@ class CurriculumConfig:
         _choice("curriculum", "trigger", self.trigger, TRIGGERS)
         _positive("curriculum", self, "horizon_steps gv_sigma_start gv_sigma_end bd_std "
                   "level_step advance_ratio")
-        if self.trigger == "performance" and self.kind == "none":
-            raise ValueError("curriculum.trigger 'performance' moves a gv or bd curriculum; "
+        if self.trigger != "clock" and self.kind == "none":
+            raise ValueError(f"curriculum.trigger {self.trigger!r} moves a gv or bd curriculum; "
                              "curriculum.kind is 'none'")
         if self.level_step > 1:
             raise ValueError(f"curriculum.level_step must be at most 1, got {self.level_step!r}")
@@ -293,10 +296,10 @@ class ExperimentConfig:
             raise ValueError(
                 f"curriculum range [{self.curriculum.v_low}, {self.curriculum.v_high}] must lie "
                 f"inside the task range [{self.task.v_cmd_low}, {self.task.v_cmd_high}]")
-        triggered = [f"{name}.trigger" for name in ("schedule", "curriculum")
-                     if getattr(self, name).trigger == "performance"]
+        triggered = [f"{name}.trigger {getattr(self, name).trigger!r}"
+                     for name in ("schedule", "curriculum") if getattr(self, name).trigger != "clock"]
         if triggered and self.probe.envs == 0:
-            raise ValueError(f"{' and '.join(triggered)} 'performance' decide on probe episodes; "
+            raise ValueError(f"{' and '.join(triggered)} decide on probe episodes; "
                              "set probe.envs > 0 (e.g. 16)")
 
     @property

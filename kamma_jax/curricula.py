@@ -1,6 +1,6 @@
 """Command curricula (none, GV, BD) as pure functions of their progress in [0, 1] (SPEC §6):
 on a clock, the fraction of the horizon done (the thesis); performance-triggered, a level that
-grows by a step each time the learner passes a probe decision."""
+grows by a step each time the learner passes a probe decision; or the further of the two."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ class Curriculum:
     sigma_end: jax.Array
     stages: jax.Array
     bd_std: jax.Array
-    performance: jax.Array
+    trigger: jax.Array
     level_step: jax.Array
     advance_ratio: jax.Array
 
@@ -32,7 +32,7 @@ class Curriculum:
         f = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
         return cls(jnp.asarray(CURRICULA.index(cfg.kind), jnp.int32), f(cfg.horizon_steps),
                    f(cfg.v_low), f(cfg.v_high), f(cfg.gv_sigma_start), f(cfg.gv_sigma_end),
-                   f(cfg.gv_stages), f(cfg.bd_std), jnp.asarray(TRIGGERS.index(cfg.trigger) == 1),
+                   f(cfg.gv_stages), f(cfg.bd_std), jnp.asarray(TRIGGERS.index(cfg.trigger), jnp.int32),
                    f(cfg.level_step), f(cfg.advance_ratio))
 
 
@@ -40,12 +40,18 @@ def _clock(cur: Curriculum, step: jax.Array) -> jax.Array:
     return jnp.clip(jnp.asarray(step, jnp.float32) / cur.horizon, 0.0, 1.0)
 
 
+def _chosen(cur: Curriculum, clock: jax.Array, level: jax.Array | float) -> jax.Array:
+    """The progress the trigger picks: the clock's, the triggered level, or the further."""
+    return jnp.select([cur.trigger == 0, cur.trigger == 1], [clock, jnp.asarray(level)],
+                      jnp.maximum(clock, level))
+
+
 def progress(cur: Curriculum, step: jax.Array, level: jax.Array | float = 0.0) -> jax.Array:
-    """GV's progress in [0, 1]: the triggered `level`, or the fraction of the horizon done (with
-    n stages in steps of 1/n)."""
+    """GV's progress in [0, 1]: the fraction of the horizon done (with n stages in steps of
+    1/n), the triggered `level`, or the further of them (`curriculum.trigger`)."""
     frac = _clock(cur, step)
     staged = jnp.floor(frac * jnp.maximum(cur.stages, 1.0)) / jnp.maximum(cur.stages, 1.0)
-    return jnp.where(cur.performance, level, jnp.where(cur.stages > 0, staged, frac))
+    return _chosen(cur, jnp.where(cur.stages > 0, staged, frac), level)
 
 
 def gv_sigma(cur: Curriculum, step: jax.Array, level: jax.Array | float = 0.0) -> jax.Array:
@@ -56,7 +62,7 @@ def gv_sigma(cur: Curriculum, step: jax.Array, level: jax.Array | float = 0.0) -
 def bd_means(cur: Curriculum, step: jax.Array,
              level: jax.Array | float = 0.0) -> tuple[jax.Array, jax.Array]:
     """BD mode means: both at the centre at progress 0, at v_low and v_high at progress 1."""
-    frac = jnp.where(cur.performance, level, _clock(cur, step))
+    frac = _chosen(cur, _clock(cur, step), level)
     centre = 0.5 * (cur.v_low + cur.v_high)
     half = 0.5 * (cur.v_high - cur.v_low) * frac
     return centre - half, centre + half
@@ -65,7 +71,7 @@ def bd_means(cur: Curriculum, step: jax.Array,
 def state(cur: Curriculum, step: jax.Array, level: jax.Array | float = 0.0) -> dict[str, jax.Array]:
     """What the curriculum is doing at `step` (and `level`), for logs."""
     lo, hi = bd_means(cur, step, level)
-    bd = jnp.where(cur.performance, level, _clock(cur, step))
+    bd = _chosen(cur, _clock(cur, step), level)
     return {"curriculum_sigma": gv_sigma(cur, step, level), "curriculum_mu_lo": lo,
             "curriculum_mu_hi": hi, "curriculum_progress": jnp.where(
                 cur.kind == 2, bd, jnp.where(cur.kind == 1, progress(cur, step, level), 1.0))}

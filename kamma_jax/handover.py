@@ -42,7 +42,7 @@ class Adaptive:
     """Per-agent state of the triggers and of the hand-over bookkeeping.
 
     p, level: the triggered expert probability and curriculum progress (used only where the
-    agent's trigger is 'performance'); sum_*, count: mean probe errors since the last decision;
+    agent's trigger is not 'clock'); sum_*, count: mean probe errors since the last decision;
     handover_episode / curriculum_full_episode: training episodes done when the p acted on first
     reached its floor / the curriculum first reached full progress, -1 until then (for every
     agent, clock or triggered, so the grid can compare them); probes: None without probe pairs.

@@ -1,5 +1,6 @@
 """Expert schedules: the probability / blend weight p of the expert, on a clock (a pure function
-of step t, the thesis) or performance-triggered (a pure update of p from the probe comparison)."""
+of step t, the thesis), performance-triggered (a pure update of p from the probe comparison), or
+the earliest of the two (the lower p)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ class Schedule:
     kind: jax.Array
     decay_steps: jax.Array
     stages: jax.Array
-    performance: jax.Array
+    trigger: jax.Array
     p_min: jax.Array
     p_max: jax.Array
     p_step: jax.Array
@@ -28,7 +29,7 @@ class Schedule:
     def from_config(cls, cfg: ScheduleConfig) -> Schedule:
         f = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
         return cls(jnp.asarray(SCHEDULES.index(cfg.kind), jnp.int32), f(cfg.decay_steps),
-                   f(cfg.stages), jnp.asarray(TRIGGERS.index(cfg.trigger) == 1), f(cfg.p_min),
+                   f(cfg.stages), jnp.asarray(TRIGGERS.index(cfg.trigger), jnp.int32), f(cfg.p_min),
                    f(cfg.p_max), f(cfg.p_step), f(cfg.handover_ratio), f(cfg.takeback_ratio))
 
 
@@ -42,13 +43,15 @@ def expert_weight(schedule: Schedule, step: jax.Array) -> jax.Array:
 
 
 def current(schedule: Schedule, step: jax.Array, p_adaptive: jax.Array) -> jax.Array:
-    """The p acted on: the performance-triggered state, or the clock's p_t."""
-    return jnp.where(schedule.performance, p_adaptive, expert_weight(schedule, step))
+    """The p acted on: the clock's p_t, the performance-triggered state, or the lower of them."""
+    clock = expert_weight(schedule, step)
+    return jnp.select([schedule.trigger == 0, schedule.trigger == 1], [clock, p_adaptive],
+                      jnp.minimum(clock, p_adaptive))
 
 
 def floor(schedule: Schedule) -> jax.Array:
-    """The p at which the expert counts as handed over: p_min when triggered, else 0."""
-    return jnp.where(schedule.performance, schedule.p_min, 0.0)
+    """The p at which the expert counts as handed over: 0 on the clock, else p_min."""
+    return jnp.where(schedule.trigger == 0, 0.0, schedule.p_min)
 
 
 def triggered_step(schedule: Schedule, p: jax.Array, decide: jax.Array, learner_error: jax.Array,

@@ -18,7 +18,7 @@ from kamma_jax.config import AgentConfig, CurriculumConfig, ScheduleConfig
 from kamma_jax.curricula import Curriculum, bd_means, gv_sigma, triggered_level
 from kamma_jax.ddpg import DDPG, CoreParams
 from kamma_jax.learners import Rule, act
-from kamma_jax.schedules import Schedule, current, triggered_step
+from kamma_jax.schedules import Schedule, current, floor, triggered_step
 from tests.conftest import TINY
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -48,6 +48,20 @@ def test_clock_agents_ignore_the_triggered_p():
     assert float(current(clock, jnp.asarray(25), jnp.float32(0.1))) == 0.75
     assert float(current(Schedule.from_config(PERF), jnp.asarray(25), jnp.float32(0.1))) == \
         pytest.approx(0.1)
+
+
+def test_earliest_takes_the_lower_p_and_the_further_curriculum():
+    s = Schedule.from_config(dataclasses.replace(PERF, trigger="earliest", decay_steps=100))
+    # Clock p at step 25 is 0.75, at step 60 is 0.4: the lower of clock and triggered p acts.
+    for step, p_trig, expected in [(25, 0.5, 0.5), (25, 0.9, 0.75), (60, 0.5, 0.4)]:
+        assert float(current(s, jnp.asarray(step), jnp.float32(p_trig))) == pytest.approx(expected)
+    assert float(floor(s)) == 0.25 and float(floor(Schedule.from_config(ScheduleConfig()))) == 0.0
+    cur = Curriculum.from_config(CurriculumConfig(kind="gv", trigger="earliest", horizon_steps=1000))
+    # Clock progress 0.25 at step 250; level 0.5 is further: sigma 0.05 + 0.45 x 0.5.
+    np.testing.assert_allclose(float(gv_sigma(cur, jnp.asarray(250), 0.5)), 0.275, rtol=1e-6)
+    np.testing.assert_allclose(float(gv_sigma(cur, jnp.asarray(750), 0.5)), 0.3875, rtol=1e-6)
+    bd = Curriculum.from_config(CurriculumConfig(kind="bd", trigger="earliest", horizon_steps=1000))
+    np.testing.assert_allclose([float(x) for x in bd_means(bd, jnp.asarray(500), 0.0)], [1.25, 1.75])
 
 
 def test_decisions_wait_for_the_window_and_average_its_episodes():
@@ -166,6 +180,8 @@ def test_q_filter_lets_the_expert_act_only_where_its_q_is_higher(core, expert_wi
     ({"schedule": {"trigger": "performance"}}, "set probe.envs > 0"),
     ({"curriculum": {"kind": "gv", "trigger": "performance"}}, "set probe.envs > 0"),
     ({"curriculum": {"trigger": "performance"}, "probe": {"envs": 2}}, "curriculum.kind is 'none'"),
+    ({"schedule": {"trigger": "earliest"}}, "schedule.trigger 'earliest' decide on probe"),
+    ({"schedule": {"trigger": "soon"}}, "soon"),
     ({"agent": {"algo": "ka-ddpg", "expert_q_filter": True}}, "has none"),
     ({"schedule": {"p_min": 0.5, "p_max": 0.4}}, "p_min <= p_max"),
     ({"schedule": {"handover_ratio": 2.0, "takeback_ratio": 1.5}}, "at least"),
@@ -180,8 +196,9 @@ def test_the_adaptive_grid_loads_into_one_program():
     from kamma_jax.grid import load_grid, packs
 
     g = load_grid("adaptive")
-    assert set(g.variants) == {"kamma", "kamma-sched", "kamma-q", "kamma-all", "kamma-gv",
-                               "kamma-gv-sched", "kamma-gv-cur", "kamma-gv-q", "kamma-gv-all"}
+    assert set(g.variants) == {"kamma", "kamma-sched", "kamma-early", "kamma-q", "kamma-all",
+                               "kamma-gv", "kamma-gv-sched", "kamma-gv-early", "kamma-gv-cur",
+                               "kamma-gv-q", "kamma-gv-all"}
     assert g.seeds == tuple(range(20, 30))
     assert packs(g, None) == [list(g.variants)]
     v = g.variants
@@ -190,6 +207,8 @@ def test_the_adaptive_grid_loads_into_one_program():
     assert v["kamma"].agent == C.load(ROOT / "configs/kamma.yaml").agent  # the default core
     assert v["kamma-sched"].schedule.trigger == "performance"
     assert v["kamma-gv-cur"].curriculum.trigger == "performance"
+    assert v["kamma-gv-early"].schedule.trigger == "earliest"
+    assert v["kamma-gv-early"].curriculum.trigger == "clock"
     assert v["kamma-gv-cur"].schedule.trigger == "clock"
     all_ = v["kamma-gv-all"]
     assert (all_.schedule.trigger, all_.curriculum.trigger, all_.agent.expert_q_filter) == (
