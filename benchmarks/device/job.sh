@@ -4,7 +4,8 @@
 # KAMMA-GV and KAMMA 4D at 10 seeds (tuned grid); gvcos, 4dcos: KAMMA-GV and KAMMA 4D
 # with cosine-annealed learning rates (configs/grids/anneal.yaml; seeds of gv and 4d); dr:
 # issue 12's DR KAMMA-GV (its non-DR twin is gv); throughput, cone: the trainer at 64 vs 16
-# updates and the friction cones' cost; nstep3, diagnosis, batch2048: issue 10's diagnosis rows.
+# updates and the friction cones' cost; nstep3, diagnosis, batch2048: issue 10's diagnosis rows;
+# adaptive4d, adaptivegv: issue 13's adaptive grid (configs/grids/adaptive.yaml) in its two packs.
 # Shift suites and sim2sim run on the CPU from the policies that come back
 # (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds instead of the grid's own count
 # (e.g. 4d:5). Each step's log and results land in /tmp/res/NAME; queue.log says what started
@@ -33,6 +34,9 @@ for s in $(cat $S/steps); do
       trunc-terminal noise-per-env handover-150k default-ddpg default-no-layernorm \
       default-no-obs-norm default-no-q-bound ;;
     batch2048) grid batch2048 diagnosis --variants default-batch2048 ;;
+    adaptive4d) grid adaptive4d adaptive --variants kamma kamma-sched kamma-early kamma-q kamma-all ;;
+    adaptivegv) grid adaptivegv adaptive --variants kamma-gv kamma-gv-sched kamma-gv-early \
+      kamma-gv-cur kamma-gv-q kamma-gv-all ;;
     *) echo "$(date -u +%FT%TZ) unknown step $s" >> $S/queue.log ;;
   esac
 done
