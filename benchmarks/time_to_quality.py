@@ -221,8 +221,7 @@ def ramp_errors(env: Any, act: Callable[[Any, jax.Array], jax.Array],
 
     def score(params: Any) -> np.ndarray:
         ep = run(params)
-        m = episode_metrics(np.asarray(ep.speed), np.asarray(ep.torques), np.asarray(cmds)[None],
-                            env.dt, np.asarray(ep.reward))
+        m = episode_metrics(ep, cmds[None], env.dt)
         return m["tracking_error"].mean(-1)
 
     return score

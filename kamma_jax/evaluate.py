@@ -43,15 +43,16 @@ def rollout(env: Any, policy: Callable[[jax.Array], jax.Array], commands: jax.Ar
     return jax.vmap(lambda c: episode_from_rest(env, policy, c, steps))(commands)
 
 
-def episode_metrics(speeds: np.ndarray, torques: np.ndarray, commands: np.ndarray,
-                    dt: float, rewards: np.ndarray) -> dict[str, np.ndarray]:
-    """Per episode: tracking error, smoothness, steady-state error (last 3 s), rise time (s) and
-    the environment return (undiscounted sum of r_env, the learners' own objective: it tells
-    whether a policy that tracks worse than the Controller also scores worse on the reward).
+def episode_metrics(ep: Episode, commands: Any, dt: float) -> dict[str, np.ndarray]:
+    """Per episode of `ep` (leading axes shared with `commands`, broadcast): tracking error,
+    smoothness, steady-state error (last 3 s), rise time (s) and the environment return
+    (undiscounted sum of r_env, the learners' own objective: it tells whether a policy that
+    tracks worse than the Controller also scores worse on the reward).
 
     Rise time is the first time |v_cmd - v| <= 5 % of v_cmd, NaN when never reached.
     """
-    err = np.abs(commands[..., None] - speeds)
+    commands, torques = np.asarray(commands), np.asarray(ep.torques)
+    err = np.abs(commands[..., None] - np.asarray(ep.speed))
     last = max(1, int(round(STEADY_SECONDS / dt)))
     diffs = np.sum(np.diff(torques, axis=-2) ** 2, axis=-1)
     within = err <= RISE_FRACTION * commands[..., None]
@@ -59,7 +60,7 @@ def episode_metrics(speeds: np.ndarray, torques: np.ndarray, commands: np.ndarra
     rise = np.where(within.any(axis=-1), (first + 1) * dt, np.nan)
     return {"tracking_error": err.mean(-1), "smoothness": diffs.mean(-1),
             "steady_state_error": err[..., -last:].mean(-1), "rise_time": rise,
-            "env_return": np.asarray(rewards).sum(-1)}
+            "env_return": np.asarray(ep.reward).sum(-1)}
 
 
 def _jsonable(x: Any) -> Any:
@@ -77,8 +78,7 @@ def reference_rows(env: Any, steps: int) -> dict[str, Any]:
     """The expert Controller's per-episode metrics and the full-torque bound on the ramp."""
     cmds = jnp.asarray(ramp_commands(), jnp.float32)
     ep = jax.jit(lambda c: rollout(env, env.expert_action, c, steps))(cmds)
-    ctrl = episode_metrics(np.asarray(ep.speed), np.asarray(ep.torques), np.asarray(cmds), env.dt,
-                           np.asarray(ep.reward))
+    ctrl = episode_metrics(ep, cmds, env.dt)
     bound = np.asarray(jax.jit(lambda c: full_torque_bound(env, c))(cmds))
     return {"controller": ctrl, "full_torque_bound": bound}
 
@@ -94,8 +94,7 @@ def agent_rows(env: Any, act: Callable[[Any, jax.Array], jax.Array], params: Any
         return agent_map(lambda p: rollout(env, lambda o: act(p, o), cmds, steps), mesh)(params)
 
     ep = distributed.gather(run(params))  # each process rolls out its own agents
-    return episode_metrics(np.asarray(ep.speed), np.asarray(ep.torques), np.asarray(cmds)[None],
-                           env.dt, np.asarray(ep.reward)) | {"speeds": np.asarray(ep.speed)}
+    return episode_metrics(ep, cmds[None], env.dt) | {"speeds": np.asarray(ep.speed)}
 
 
 def convergence(rewards: np.ndarray, episodes: np.ndarray) -> dict[str, Any]:

@@ -130,8 +130,7 @@ def evaluate_shift(run: LoadedRun, run_dir: str | Path, shift: Shift) -> dict[st
 
     ep = jax.jit(jax.vmap(lambda p, c: rollout(
         env, lambda o: act(p, c, o), cmds, cfg.robot.episode_steps)))(params, is_controller)
-    rows = episode_metrics(np.asarray(ep.speed), np.asarray(ep.torques), np.asarray(cmds)[None],
-                           env.dt, np.asarray(ep.reward))
+    rows = episode_metrics(ep, cmds[None], env.dt)
     policy_err = rows["tracking_error"][:n]
     ctrl_err = float(rows["tracking_error"][n].mean())
     out = {"shift": shift.name, "settings": dict(shift.settings), "run": run.cfg.name,

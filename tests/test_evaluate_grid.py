@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from kamma_jax import config as C
+from kamma_jax.envs import Episode
 from kamma_jax.evaluate import convergence, episode_metrics, evaluate_run, reference_rows
 from kamma_jax.packs import make_env, nominal_env
 
@@ -23,7 +24,7 @@ def test_metrics_on_a_hand_made_trajectory():
     torques = np.zeros((1, 40, 4))
     torques[0, 25:, :] = 1.0  # one jump of 1 N m on four wheels: sum of squares 4, once
     rewards = -np.linspace(1.0, 40.0, 40)[None]  # -1, -2, ..., -40: sum -820
-    m = episode_metrics(speeds, torques, np.array([1.0]), dt, rewards)
+    m = episode_metrics(Episode(speeds, torques, np.zeros((1, 40)), rewards), np.array([1.0]), dt)
     np.testing.assert_allclose(m["env_return"], [-820.0])
     # errors 1 - 0.04 k, k = 1..25: sum 25 - 0.04 * 325 = 12, over 40 steps.
     np.testing.assert_allclose(m["tracking_error"], [12 / 40])
@@ -32,7 +33,8 @@ def test_metrics_on_a_hand_made_trajectory():
     np.testing.assert_allclose(m["steady_state_error"], [4.2 / 30])
     # within 5 % (speed >= 0.95) first at k = 24: t = 2.4 s.
     np.testing.assert_allclose(m["rise_time"], [2.4])
-    never = episode_metrics(np.full((1, 40), 0.5), torques, np.array([1.0]), dt, rewards)
+    never = episode_metrics(Episode(np.full((1, 40), 0.5), torques, np.zeros((1, 40)), rewards),
+                            np.array([1.0]), dt)
     assert np.isnan(never["rise_time"][0])
     np.testing.assert_allclose(never["steady_state_error"], [0.5])
 
