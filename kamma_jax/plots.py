@@ -1,5 +1,6 @@
 """Figures of a grid's results: error and smoothness against speed, torque and reward curves,
-expert probability and curriculum progress against episodes."""
+expert probability, curriculum progress and the learner-vs-Controller probe error against
+episodes."""
 
 from __future__ import annotations
 
@@ -71,25 +72,36 @@ def training_curves(results: dict[str, Any], out: Path, names: list[str], path: 
 
 
 def handover_curves(results: dict[str, Any], out: Path, names: list[str], path: Path) -> None:
-    """Expert probability p (chunk mean) and curriculum progress against training episodes:
-    mean per variant (thick), each seed (thin)."""
+    """Expert probability p (chunk mean), curriculum progress and, with probe pairs, the
+    learner's probe tracking error over the Controller's on the same commands, against training
+    episodes: mean per variant (thick), each seed (thin)."""
     names = _learners(names)
-    fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
     for i, n in enumerate(names):
         r = results["variants"][n]
         hist = history(out / r["run_dir"] / "metrics.csv", max(r["agents"]) + 1)
         mine = [hist[j] for j in r["agents"]]
         x = mine[0]["episodes"]
-        for ax, key in zip(axes, ("expert_weight", "curriculum_progress"), strict=True):
-            if key not in mine[0]:
+        curves = {key: np.array([h[key] for h in mine], float)
+                  for key in ("expert_weight", "curriculum_progress") if key in mine[0]}
+        if "probe_error_learner" in mine[0]:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                curves["probe_ratio"] = np.array(
+                    [np.asarray(h["probe_error_learner"], float)
+                     / np.asarray(h["probe_error_controller"], float) for h in mine])
+        for ax, key in zip(axes, ("expert_weight", "curriculum_progress", "probe_ratio"),
+                           strict=True):
+            ys = curves.get(key)
+            if ys is None or not np.isfinite(ys).any():
                 continue
-            ys = np.array([h[key] for h in mine])
             for y in ys:
                 ax.plot(x, y, color=f"C{i}", alpha=0.25, lw=0.8)
-            ax.plot(x, ys.mean(0), color=f"C{i}", lw=2, label=n)
+            ax.plot(x, np.nanmean(ys, 0), color=f"C{i}", lw=2, label=n)
     axes[0].set_ylabel("expert probability p")
     axes[1].set_ylabel("curriculum progress")
-    axes[1].set_xlabel("training episodes (all envs)")
+    axes[2].set_ylabel("probe error,\nlearner / Controller")
+    axes[2].axhline(1.0, color="k", ls="--", lw=1)
+    axes[2].set_xlabel("training episodes (all envs)")
     for ax in axes:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
