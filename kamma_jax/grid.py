@@ -60,8 +60,10 @@ def grid_path(name_or_path: str) -> Path:
 
 
 def load_grid(name_or_path: str, seeds: int | None = None, episodes: int | None = None,
-              only: list[str] | None = None, sets: list[str] | None = None) -> Grid:
-    """Read a grid file and apply the command-line reductions; errors name the bad value."""
+              only: list[str] | None = None, sets: list[str] | None = None,
+              first_seed: int | None = None) -> Grid:
+    """Read a grid file and apply the command-line reductions (`first_seed` replaces the file's
+    `seed:`, e.g. to add seeds to a finished grid); errors name the bad value."""
     path = grid_path(name_or_path)
     if not path.is_file():
         raise FileNotFoundError(f"grid {name_or_path!r}: no file {path}")
@@ -79,7 +81,9 @@ def load_grid(name_or_path: str, seeds: int | None = None, episodes: int | None 
     n_seeds = seeds if seeds is not None else int(raw.get("seeds", 5))
     if n_seeds <= 0:
         raise ValueError(f"--seeds must be positive, got {n_seeds}")
-    first = int(raw.get("seed", 20))
+    first = first_seed if first_seed is not None else int(raw.get("seed", 20))
+    if first < 0:
+        raise ValueError(f"--first-seed must be >= 0, got {first}")
     names = list(raw["variants"])
     if only:
         missing = sorted(set(only) - set(names))
@@ -312,6 +316,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("grid", help="grid name in configs/grids/ or a YAML path")
     ap.add_argument("--out", required=True, help="output directory")
     ap.add_argument("--seeds", type=int, help="seeds per variant (default: the grid's)")
+    ap.add_argument("--first-seed", type=int,
+                    help="seeds start here instead of at the grid's `seed:` (e.g. 25 adds seeds "
+                         "25.. to a grid whose seeds 20..24 are done)")
     ap.add_argument("--episodes", type=int, help="training episodes per agent")
     ap.add_argument("--variants", nargs="+", help="only these variants")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
@@ -327,7 +334,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.max_agents is not None and args.max_agents <= 0:
         raise UserError(f"--max-agents must be positive, got {args.max_agents}")
     with reading_input():
-        grid = load_grid(args.grid, args.seeds, args.episodes, args.variants, args.set)
+        grid = load_grid(args.grid, args.seeds, args.episodes, args.variants, args.set,
+                         args.first_seed)
     again = [a for a in (sys.argv[1:] if argv is None else argv) if a != "--overwrite"]
     from kamma_jax.runner import DivergenceError
 

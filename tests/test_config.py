@@ -155,6 +155,13 @@ def test_grid_entries_carry_their_own_overrides_and_seed_counts():
     assert packs(g, None) == [["thesis", "robust", "default"]]
     # A pack is filled up to max_agents agents: 5 + 5 fit in 12, the 10-seed variant does not.
     assert packs(g, 12) == [["thesis", "robust"], ["default"]]
+    # --first-seed moves every variant's seeds, its own counts kept; --seeds then sets the count.
+    moved = load_grid("diagnosis", only=["thesis", "default"], first_seed=25)
+    assert moved.seeds_of("thesis") == (25, 26, 27, 28, 29)
+    assert moved.seeds_of("default") == tuple(range(25, 35))
+    assert load_grid("diagnosis", seeds=2, only=["thesis"], first_seed=7).seeds_of("thesis") == (7, 8)
+    with pytest.raises(ValueError, match="--first-seed must be >= 0, got -1"):
+        load_grid("tiny", first_seed=-1)
 
 
 def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
