@@ -54,6 +54,11 @@ def progress(cur: Curriculum, step: jax.Array, level: jax.Array | float = 0.0) -
     return _chosen(cur, jnp.where(cur.stages > 0, staged, frac), level)
 
 
+def _bd_progress(cur: Curriculum, step: jax.Array, level: jax.Array | float) -> jax.Array:
+    """BD's drift in [0, 1] (BD has no stages)."""
+    return _chosen(cur, _clock(cur, step), level)
+
+
 def gv_sigma(cur: Curriculum, step: jax.Array, level: jax.Array | float = 0.0) -> jax.Array:
     """GV std: from sigma_start to sigma_end as the curriculum progresses, monotonically."""
     return cur.sigma_start + (cur.sigma_end - cur.sigma_start) * progress(cur, step, level)
@@ -62,7 +67,7 @@ def gv_sigma(cur: Curriculum, step: jax.Array, level: jax.Array | float = 0.0) -
 def bd_means(cur: Curriculum, step: jax.Array,
              level: jax.Array | float = 0.0) -> tuple[jax.Array, jax.Array]:
     """BD mode means: both at the centre at progress 0, at v_low and v_high at progress 1."""
-    frac = _chosen(cur, _clock(cur, step), level)
+    frac = _bd_progress(cur, step, level)
     centre = 0.5 * (cur.v_low + cur.v_high)
     half = 0.5 * (cur.v_high - cur.v_low) * frac
     return centre - half, centre + half
@@ -71,7 +76,7 @@ def bd_means(cur: Curriculum, step: jax.Array,
 def state(cur: Curriculum, step: jax.Array, level: jax.Array | float = 0.0) -> dict[str, jax.Array]:
     """What the curriculum is doing at `step` (and `level`), for logs."""
     lo, hi = bd_means(cur, step, level)
-    bd = _chosen(cur, _clock(cur, step), level)
+    bd = _bd_progress(cur, step, level)
     return {"curriculum_sigma": gv_sigma(cur, step, level), "curriculum_mu_lo": lo,
             "curriculum_mu_hi": hi, "curriculum_progress": jnp.where(
                 cur.kind == 2, bd, jnp.where(cur.kind == 1, progress(cur, step, level), 1.0))}
