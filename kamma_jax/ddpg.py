@@ -172,21 +172,24 @@ class DDPG:
         (c_loss, q_mean), c_grad = jax.value_and_grad(self.critic_loss, has_aux=True)(
             agent.critic, obs, batch, y, hp)
         c_upd, critic_opt = self.critic_tx.update(c_grad, agent.critic_opt, agent.critic)
-        c_upd = _scaled(c_upd, hp.lr_factor(agent.updates))
+        factor = hp.lr_factor(agent.updates)
+        c_upd = _scaled(c_upd, factor)
         new = agent.replace(critic=optax.apply_updates(agent.critic, c_upd), critic_opt=critic_opt,
                             updates=agent.updates + 1)
         a_loss = jnp.float32(jnp.nan)
         if actor:
-            new, a_loss = self._actor_step(new, obs, hp, agent.updates % hp.policy_delay == 0)
+            new, a_loss = self._actor_step(new, obs, hp, agent.updates % hp.policy_delay == 0,
+                                           factor)
         return new, {"critic_loss": c_loss / hp.reward_scale**2, "actor_loss": a_loss,
                      "q_mean": q_mean / hp.reward_scale}
 
-    def _actor_step(self, agent: AgentState, obs: jax.Array, hp: CoreParams, now: jax.Array
-                    ) -> tuple[AgentState, jax.Array]:
-        """The actor step and soft target update, kept only where `now` (the TD3 delay)."""
+    def _actor_step(self, agent: AgentState, obs: jax.Array, hp: CoreParams, now: jax.Array,
+                    factor: jax.Array) -> tuple[AgentState, jax.Array]:
+        """The actor step and soft target update, kept only where `now` (the TD3 delay);
+        `factor`: the learning-rate factor of this update, the one the critic step used."""
         a_loss, a_grad = jax.value_and_grad(self.actor_loss)(agent.actor, agent.critic, obs, hp)
         a_upd, actor_opt = self.actor_tx.update(a_grad, agent.actor_opt, agent.actor)
-        actor = optax.apply_updates(agent.actor, _scaled(a_upd, hp.lr_factor(agent.updates)))
+        actor = optax.apply_updates(agent.actor, _scaled(a_upd, factor))
         keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(now, n, o), new, old)  # noqa: E731
         actor, actor_opt = keep(actor, agent.actor), keep(actor_opt, agent.actor_opt)
         tau = jnp.where(now, hp.tau, 0.0)

@@ -215,10 +215,18 @@ def test_learning_rates_follow_the_cosine_anneal():
     steps = {
         "critic": [leaf(ddpg.update(mid, b, jax.random.PRNGKey(0), p, actor=False)[0].critic)
                    for p in (hp, const)],
-        "actor": [leaf(ddpg._actor_step(mid, b.obs, p, jnp.bool_(True))[0].actor)
-                  for p in (hp, const)]}
+        "actor": [leaf(ddpg._actor_step(mid, b.obs, p, jnp.bool_(True), p.lr_factor(mid.updates)
+                                        )[0].actor) for p in (hp, const)]}
     for name, (annealed, plain) in steps.items():
         full = plain - leaf(getattr(agent, name))
         assert np.abs(full).max() > 0
         np.testing.assert_allclose(annealed - leaf(getattr(agent, name)), 0.55 * full, rtol=1e-4,
                                    atol=1e-9)
+    # The actor step of an update takes that update's factor, not the next one's: over a
+    # one-update horizon to lr_final = 0 the factor is 1 at update 0 and 0 from update 1 on, so
+    # the first update must move the actor (DDPG core: the actor steps on every update).
+    ddpg_cfg = dataclasses.replace(cfg, lr_final=0.0, core="ddpg")
+    one = CoreParams.from_config(ddpg_cfg, jnp.ones(4), BONUS, total_updates=1)
+    first = ddpg.update(agent, b, jax.random.PRNGKey(0), one)[0]
+    assert np.abs(leaf(first.actor) - leaf(agent.actor)).max() > 0
+    assert np.abs(leaf(first.critic) - leaf(agent.critic)).max() > 0
