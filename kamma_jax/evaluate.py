@@ -63,6 +63,15 @@ def episode_metrics(ep: Episode, commands: Any, dt: float) -> dict[str, np.ndarr
             "env_return": np.asarray(ep.reward).sum(-1)}
 
 
+def _nan_summary(values: Any) -> dict[str, float]:
+    """Mean and std over the non-NaN values (NaN for both, and no warning, when there are none:
+    a rise time no episode reached)."""
+    v = np.asarray(values, np.float64).ravel()
+    v = v[~np.isnan(v)]
+    return {"mean": float(v.mean()) if v.size else float("nan"),
+            "std": float(v.std()) if v.size else float("nan")}
+
+
 def _jsonable(x: Any) -> Any:
     if isinstance(x, dict):
         return {k: _jsonable(v) for k, v in x.items()}
@@ -155,8 +164,7 @@ def evaluate_run(run_dir: str | Path, run: LoadedRun | None = None) -> dict[str,
     out["stability"] = {"per_seed": grades,
                         "grade": max(grades, key=GRADE_ORDER.index) if grades else None,
                         "rule": STABILITY_RULE}
-    out["summary"] = {k: {"mean": float(np.nanmean(out[k])), "std": float(np.nanstd(out[k]))}
-                      for k in METRICS}
+    out["summary"] = {k: _nan_summary(out[k]) for k in METRICS}
     payload = _jsonable(out)
     if distributed.primary():
         write_json(RunDir(run_dir).eval, payload)

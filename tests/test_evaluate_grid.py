@@ -5,13 +5,14 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from kamma_jax import config as C
 from kamma_jax.envs import Episode
-from kamma_jax.evaluate import convergence, episode_metrics, evaluate_run, reference_rows
+from kamma_jax.evaluate import _nan_summary, convergence, episode_metrics, evaluate_run, reference_rows
 from kamma_jax.packs import make_env, nominal_env
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -37,6 +38,15 @@ def test_metrics_on_a_hand_made_trajectory():
                             np.array([1.0]), dt)
     assert np.isnan(never["rise_time"][0])
     np.testing.assert_allclose(never["steady_state_error"], [0.5])
+
+
+def test_summary_skips_unreached_rise_times_quietly():
+    # Rise times 2, NaN (never within 5 %), 4: mean 3, std 1; none reached: NaN, no warning.
+    assert _nan_summary([[2.0, np.nan], [4.0, np.nan]]) == {"mean": 3.0, "std": 1.0}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        empty = _nan_summary([np.nan, np.nan])
+    assert np.isnan(empty["mean"]) and np.isnan(empty["std"])
 
 
 def test_convergence_rule_on_hand_made_curves():
