@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmarks.common import CompileSpans
+from benchmarks.common import CompileSpans, device_info
 from benchmarks.time_to_quality import (
     Run,
     mean_over_window,
@@ -135,3 +135,9 @@ def test_pack_scaling_runs_end_to_end(tmp_path):
     assert res["rows"][0]["total_over_1_agent"] == pytest.approx(1.0)
     assert [r["envs"] for r in res["raw"]] == [4]
     assert isinstance(res["latency_bound"], bool)
+
+
+def test_the_commit_stamp_can_be_named(monkeypatch):
+    # The GPU machine's tree carries a stale .git: KAMMA_COMMIT names the measured commit.
+    monkeypatch.setenv("KAMMA_COMMIT", "c0ffee1")
+    assert device_info()["commit"] == "c0ffee1"
