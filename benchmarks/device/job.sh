@@ -3,7 +3,8 @@
 # /tmp/res/steps (call.sh's second argument) in that order. gv, 4d: the project default's
 # KAMMA-GV and KAMMA 4D at 10 seeds (tuned grid); gvcos, 4dcos: KAMMA-GV and KAMMA 4D
 # with cosine-annealed learning rates (configs/grids/anneal.yaml; seeds of gv and 4d); anneal:
-# 4d, 4dcos and gvcos as one program (30 agents: the GPU is far from saturated by 10); dr:
+# 4d, 4dcos and gvcos as one program (30 agents: the GPU is far from saturated by 10); 4dgvcos:
+# 4d and gvcos as one program (20 agents); dr:
 # issue 12's DR KAMMA-GV (its non-DR twin is gv); throughput, cone: the trainer at 64 vs 16
 # updates and the friction cones' cost; nstep3, diagnosis, batch2048: issue 10's diagnosis rows;
 # adaptive4d, adaptivegv: issue 13's adaptive grid (configs/grids/adaptive.yaml) in its two packs.
@@ -26,6 +27,7 @@ for s in $(cat $S/steps); do
     gvcos) grid gvcos anneal --variants kamma-gv-lrcos ;;
     4dcos) grid 4dcos anneal --variants kamma-lrcos ;;
     anneal) grid anneal anneal ;;
+    4dgvcos) grid anneal anneal --variants kamma kamma-gv-lrcos ;;
     dr) grid dr dr --variants kamma-gv-dr ;;
     throughput) step throughput python3 -m benchmarks.trainer_throughput --envs 256 --updates 64 16 \
       --iterations 20 --json $S/trainer_throughput.json ;;
