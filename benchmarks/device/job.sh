@@ -27,7 +27,7 @@ for s in $(cat $S/steps); do
     gvcos) grid gvcos anneal --variants kamma-gv-lrcos ;;
     4dcos) grid 4dcos anneal --variants kamma-lrcos ;;
     anneal) grid anneal anneal ;;
-    4dgvcos) grid anneal anneal --variants kamma kamma-gv-lrcos ;;
+    4dgvcos) grid 4dgvcos anneal --variants kamma kamma-gv-lrcos ;;
     dr) grid dr dr --variants kamma-gv-dr ;;
     throughput) step throughput python3 -m benchmarks.trainer_throughput --envs 256 --updates 64 16 \
       --iterations 20 --json $S/trainer_throughput.json ;;
