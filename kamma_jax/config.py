@@ -299,8 +299,9 @@ class ExperimentConfig:
         triggered = [f"{name}.trigger {getattr(self, name).trigger!r}"
                      for name in ("schedule", "curriculum") if getattr(self, name).trigger != "clock"]
         if triggered and self.probe.envs == 0:
-            raise ValueError(f"{' and '.join(triggered)} decide on probe episodes; "
-                             "set probe.envs > 0 (e.g. 16)")
+            verb = "decides" if len(triggered) == 1 else "decide"
+            raise ValueError(f"{' and '.join(triggered)} {verb} on probe episodes, but probe.envs "
+                             "is 0; set probe.envs > 0 (e.g. 16)")
 
     @property
     def needed_iterations(self) -> int:
