@@ -6,7 +6,10 @@
 # 4d, 4dcos and gvcos as one program (30 agents: the GPU is far from saturated by 10); 4dgvcos:
 # 4d and gvcos as one program (20 agents); dr:
 # issue 12's DR KAMMA-GV (its non-DR twin is gv); throughput, cone: the trainer at 64 vs 16
-# updates and the friction cones' cost; nstep3, diagnosis, batch2048: issue 10's diagnosis rows;
+# updates and the friction cones' cost; diagnosis: issue 10's single-mechanism rows beside their
+# thesis baseline (60 agents); ablation: the default core at 16 updates (10 seeds) beside each
+# ingredient taken out and the robust combination on the thesis file (35 agents); nstep3,
+# batch2048: the rows with other array shapes;
 # adaptive4d, adaptivegv: issue 13's adaptive grid (configs/grids/adaptive.yaml) in its two packs.
 # Shift suites and sim2sim run on the CPU from the policies that come back
 # (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds instead of the grid's own count
@@ -34,9 +37,10 @@ for s in $(cat $S/steps); do
     cone) step cone python3 -m benchmarks.friction_cone --envs 256 4096 65536 --steps 10 --repeats 5 \
       --json $S/friction_cone.json ;;
     nstep3) grid nstep3 diagnosis --variants default-nstep3 ;;
-    diagnosis) grid diagnosis diagnosis --variants gamma-0.99 reward-x0.1 obs-norm preact-0.01 \
-      trunc-terminal noise-per-env handover-150k default-ddpg default-no-layernorm \
-      default-no-obs-norm default-no-q-bound ;;
+    diagnosis) grid diagnosis diagnosis --variants thesis gamma-0.99 gamma-0.97 reward-x0.1 \
+      obs-norm q-bound preact-0.01 trunc-terminal noise-per-env handover-150k td3 layernorm ;;
+    ablation) grid ablation diagnosis --variants default default-ddpg default-no-layernorm \
+      default-no-obs-norm default-no-q-bound robust ;;
     batch2048) grid batch2048 diagnosis --variants default-batch2048 ;;
     adaptive4d) grid adaptive4d adaptive --variants kamma kamma-sched kamma-early kamma-q kamma-all ;;
     adaptivegv) grid adaptivegv adaptive --variants kamma-gv kamma-gv-sched kamma-gv-early \
