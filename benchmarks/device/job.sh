@@ -1,6 +1,7 @@
 #!/bin/bash
 # The GPU sweep, started by benchmarks/device/call.sh in the background: runs the steps named in
-# /tmp/res/steps (call.sh's second argument) in that order. gv, 4d: the project default's
+# /tmp/res/steps (call.sh's second argument) in that order. thesis, tuned: the nine-variant
+# grids at 10 seeds (90 agents each; issue 10's final tables, issue 11's grid timing); gv, 4d: the project default's
 # KAMMA-GV and KAMMA 4D at 10 seeds (tuned grid); gvcos, 4dcos: KAMMA-GV and KAMMA 4D
 # with cosine-annealed learning rates (configs/grids/anneal.yaml; seeds of gv and 4d); anneal:
 # 4d, 4dcos and gvcos as one program (30 agents: the GPU is far from saturated by 10); 4dgvcos:
@@ -25,6 +26,8 @@ nvidia-smi --query-gpu=name,memory.total --format=csv > $S/gpu.txt
 for s in $(cat $S/steps); do
   SEEDS=; [[ $s == *:* ]] && SEEDS="--seeds ${s#*:}"
   case ${s%%:*} in
+    thesis) grid thesis thesis ;;
+    tuned) grid tuned tuned ;;
     gv) grid gv tuned --variants kamma-gv ;;
     4d) grid 4d tuned --variants kamma ;;
     gvcos) grid gvcos anneal --variants kamma-gv-lrcos ;;
