@@ -86,6 +86,16 @@ class AgentConfig:
     actor_preact_penalty: float = _doc(
         "weight of the mean squared pre-sigmoid actor output in the actor loss (keeps the "
         "sigmoid off its flat ends)", default=0.01)
+    smooth_temporal: float = _doc(
+        "CAPS temporal smoothness (Mysore et al. 2021): weight of the mean squared change of "
+        "mu(s) from a stored state to its stored successor (n steps on with n-step returns) in "
+        "the actor loss; 0 compiles the term out unless a packed agent uses it", default=0.0)
+    smooth_spatial: float = _doc(
+        "CAPS spatial smoothness: weight of the mean squared change of mu(s) under Gaussian "
+        "noise of std smooth_sigma on the normalised observation, in the actor loss", default=0.0)
+    smooth_sigma: float = _doc(
+        "std of the spatial term's perturbation, in normalised observation units (std 1)",
+        default=0.05)
     noise_std_max: float = _doc(
         "if above noise_std, each env draws its noise std from U[noise_std, noise_std_max] at "
         "every episode start (per-env exploration levels); else every env uses noise_std",
@@ -103,6 +113,11 @@ class AgentConfig:
         "its action above the learner's, Q(s, a_exp) > Q(s, mu(s)) (Nair et al. 2018), Q the min "
         "of the critic heads with td3; off before the first update. kamma / kamma-il only "
         "(docs/adaptive.md)", default=False)
+
+    @property
+    def smoothing(self) -> bool:
+        """Whether the actor loss needs the CAPS terms at all."""
+        return self.smooth_temporal > 0 or self.smooth_spatial > 0
 
     @property
     def critic_heads(self) -> int:
@@ -124,8 +139,8 @@ class AgentConfig:
             raise ValueError("agent.core 'td3' needs two critic heads; set agent.critics to 0 or 2")
         if not isinstance(self.lr_final, (int, float)) or not 0 <= self.lr_final <= 1:
             raise ValueError(f"agent.lr_final must be a fraction in [0, 1], got {self.lr_final!r}")
-        for name in ("actor_preact_penalty", "noise_std_max", "target_noise",
-                     "target_noise_clip"):
+        for name in ("actor_preact_penalty", "smooth_temporal", "smooth_spatial", "smooth_sigma",
+                     "noise_std_max", "target_noise", "target_noise_clip"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise ValueError(f"agent.{name} must be a finite number >= 0, got {value!r}")

@@ -13,6 +13,11 @@ and TD3 agents with or without LayerNorm, reward scaling or a bounded target sha
   per-step reward over (1 - gamma) bounds every return, so a target above it is an artefact.
 - `preact_penalty`: weight of the mean squared actor pre-activation in the actor loss, so a
   sigmoid output cannot stick at 0 or 1 where its gradient vanishes.
+- `smooth_temporal`, `smooth_spatial`, `smooth_sigma`: CAPS (Mysore et al. 2021), the mean
+  squared change of mu between a state and its stored successor, and under Gaussian noise on
+  the normalised state, in the actor loss: torques that chatter cost actor loss, while what is
+  executed, stored and rewarded stays the learner's rule. Squared, where CAPS uses the norm,
+  whose gradient is undefined at zero change. Compiled in only where some packed agent uses it.
 - `lr_final`, `lr_horizon`: both learning rates follow a cosine from 1 to `lr_final` times their
   Adam value over `lr_horizon` critic updates (optax's `cosine_decay_schedule` with alpha =
   lr_final), applied as a factor on Adam's step, so the optimiser state is Adam's own.
@@ -71,6 +76,9 @@ class CoreParams:
     reward_scale: jax.Array
     q_max: jax.Array
     preact_penalty: jax.Array
+    smooth_temporal: jax.Array
+    smooth_spatial: jax.Array
+    smooth_sigma: jax.Array
     action_mask: jax.Array
     lr_final: jax.Array
     lr_horizon: jax.Array
@@ -88,7 +96,8 @@ class CoreParams:
         return cls(f(cfg.gamma), f(cfg.tau), f(td3), f(cfg.critic_layernorm),
                    f(cfg.target_noise if td3 else 0.0), f(cfg.target_noise_clip),
                    jnp.asarray(cfg.policy_delay if td3 else 1, jnp.int32), f(cfg.reward_scale),
-                   f(q_max), f(cfg.actor_preact_penalty), action_mask, f(cfg.lr_final),
+                   f(q_max), f(cfg.actor_preact_penalty), f(cfg.smooth_temporal),
+                   f(cfg.smooth_spatial), f(cfg.smooth_sigma), action_mask, f(cfg.lr_final),
                    f(max(total_updates, 1)))
 
     def lr_factor(self, updates: jax.Array) -> jax.Array:
@@ -100,8 +109,12 @@ class CoreParams:
 class DDPG:
     """Static pieces (modules, optimisers, critic count) of one agent configuration."""
 
-    def __init__(self, cfg: AgentConfig, obs_dim: int, action_dim: int):
+    def __init__(self, cfg: AgentConfig, obs_dim: int, action_dim: int,
+                 smoothing: bool | None = None):
+        """`smoothing`: compile the CAPS terms into the actor loss (None: where cfg uses them;
+        a pack passes whether any of its agents does)."""
         self.obs_dim, self.action_dim = obs_dim, action_dim
+        self.smoothing = cfg.smoothing if smoothing is None else smoothing
         self.actor = Actor(tuple(cfg.hidden), action_dim)
         self.critic = Critic(tuple(cfg.hidden), cfg.critic_heads)
         self.actor_tx = optax.adam(cfg.actor_lr)
@@ -150,14 +163,22 @@ class DDPG:
         q = self.critic.apply(critic, obs, batch.action, hp.layernorm)
         return jnp.mean(jnp.sum((q - y[..., None]) ** 2, -1)), jnp.mean(q[..., 0])
 
-    def actor_loss(self, actor: dict, critic: dict, obs: jax.Array,
-                   hp: CoreParams) -> jax.Array:
-        """-Q_0(s, mu(s)) plus the pre-activation penalty, averaged over the batch."""
+    def actor_loss(self, actor: dict, critic: dict, obs: jax.Array, hp: CoreParams,
+                   next_obs: jax.Array | None = None, key: jax.Array | None = None) -> jax.Array:
+        """-Q_0(s, mu(s)) plus the pre-activation penalty and, where compiled in (`smoothing`),
+        the CAPS terms on `next_obs` and on noise drawn from `key`, averaged over the batch."""
         z = self.actor.apply(actor, obs)
-        action = jax.nn.sigmoid(z) * hp.action_mask
-        q = self.critic.apply(critic, obs, action, hp.layernorm)[..., 0]
-        penalty = jnp.sum(z**2 * hp.action_mask, -1) / jnp.sum(hp.action_mask)
-        return -jnp.mean(q) + hp.preact_penalty * jnp.mean(penalty)
+        mu = jax.nn.sigmoid(z)
+        q = self.critic.apply(critic, obs, mu * hp.action_mask, hp.layernorm)[..., 0]
+        per_slot = lambda x: jnp.mean(jnp.sum(x * hp.action_mask, -1) / jnp.sum(hp.action_mask))  # noqa: E731
+        loss = -jnp.mean(q) + hp.preact_penalty * per_slot(z**2)
+        if self.smoothing and next_obs is not None and key is not None:
+            mu_next = jax.nn.sigmoid(self.actor.apply(actor, next_obs))
+            near = obs + hp.smooth_sigma * jax.random.normal(key, obs.shape)
+            mu_near = jax.nn.sigmoid(self.actor.apply(actor, near))
+            loss += (hp.smooth_temporal * per_slot((mu - mu_next) ** 2)
+                     + hp.smooth_spatial * per_slot((mu - mu_near) ** 2))
+        return loss
 
     def update(self, agent: AgentState, batch: Transition, key: jax.Array, hp: CoreParams,
                steps: jax.Array | None = None, actor: bool = True
@@ -178,16 +199,19 @@ class DDPG:
                             updates=agent.updates + 1)
         a_loss = jnp.float32(jnp.nan)
         if actor:
-            new, a_loss = self._actor_step(new, obs, hp, agent.updates % hp.policy_delay == 0,
-                                           factor)
+            new, a_loss = self._actor_step(new, obs, next_obs, jax.random.fold_in(key, 1), hp,
+                                           agent.updates % hp.policy_delay == 0, factor)
         return new, {"critic_loss": c_loss / hp.reward_scale**2, "actor_loss": a_loss,
                      "q_mean": q_mean / hp.reward_scale}
 
-    def _actor_step(self, agent: AgentState, obs: jax.Array, hp: CoreParams, now: jax.Array,
-                    factor: jax.Array) -> tuple[AgentState, jax.Array]:
+    def _actor_step(self, agent: AgentState, obs: jax.Array, next_obs: jax.Array,
+                    key: jax.Array, hp: CoreParams, now: jax.Array, factor: jax.Array
+                    ) -> tuple[AgentState, jax.Array]:
         """The actor step and soft target update, kept only where `now` (the TD3 delay);
-        `factor`: the learning-rate factor of this update, the one the critic step used."""
-        a_loss, a_grad = jax.value_and_grad(self.actor_loss)(agent.actor, agent.critic, obs, hp)
+        `factor`: the learning-rate factor of this update, the one the critic step used;
+        `next_obs`, `key`: the CAPS terms' successors and noise."""
+        a_loss, a_grad = jax.value_and_grad(self.actor_loss)(agent.actor, agent.critic, obs, hp,
+                                                              next_obs, key)
         a_upd, actor_opt = self.actor_tx.update(a_grad, agent.actor_opt, agent.actor)
         actor = optax.apply_updates(agent.actor, _scaled(a_upd, factor))
         keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(now, n, o), new, old)  # noqa: E731

@@ -161,10 +161,11 @@ class Trainer:
     """
 
     def __init__(self, env: TrackingEnv, cfg: ExperimentConfig, allocated: int | None = None,
-                 actor_period: int = 1):
+                 actor_period: int = 1, smoothing: bool | None = None):
         """`actor_period`: a number that divides every packed agent's TD3 delay (1 for DDPG;
         `actor_period(configs)`); the actor step is compiled only into the updates it can be due
-        at, instead of computed at every update and discarded where not due."""
+        at, instead of computed at every update and discarded where not due. `smoothing`:
+        whether any packed agent uses the CAPS terms (None: cfg's own agent decides)."""
         self.env, self.cfg = env, cfg
         self.num_envs = cfg.train.num_envs
         self.probe_pairs = cfg.probe.envs
@@ -172,7 +173,7 @@ class Trainer:
         if env.action_size != 4:
             raise ValueError(f"the trainer drives all four wheels; the env takes "
                              f"{env.action_size} action dimensions (build it with action_dim=4)")
-        self.ddpg = DDPG(cfg.agent, env.observation_size, SLOTS)
+        self.ddpg = DDPG(cfg.agent, env.observation_size, SLOTS, smoothing)
         self.allocated = allocated or cfg.agent.replay_capacity
         self.batch_size = cfg.agent.batch_size
         self.updates = cfg.agent.updates_per_step

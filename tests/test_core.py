@@ -130,6 +130,48 @@ def test_preactivation_penalty_adds_its_weight_times_mean_squared_preactivation(
     assert float(with_p - without) == pytest.approx(0.5 * np.mean(z[:, :2] ** 2), rel=1e-4)
 
 
+def test_caps_terms_add_their_weights_times_the_mean_squared_change_of_the_policy():
+    cfg, ddpg, agent = _agent(smooth_temporal=0.3, smooth_spatial=0.7, smooth_sigma=0.5)
+    mask = jnp.array([1.0, 1.0, 0.0, 0.0])  # only the used slots count
+    hp = CoreParams.from_config(cfg, mask, BONUS)
+    b, key = _batch(), jax.random.PRNGKey(9)
+    mu = lambda x: 1 / (1 + np.exp(-np.asarray(ddpg.actor.apply(agent.actor, x))))  # noqa: E731
+    near = np.asarray(b.obs) + 0.5 * np.asarray(jax.random.normal(key, b.obs.shape))
+    temporal = np.mean((mu(b.obs) - mu(b.next_obs))[:, :2] ** 2)
+    spatial = np.mean((mu(b.obs) - mu(near))[:, :2] ** 2)
+    plain = ddpg.actor_loss(agent.actor, agent.critic, b.obs, hp)  # no successors: no terms
+    full = ddpg.actor_loss(agent.actor, agent.critic, b.obs, hp, b.next_obs, key)
+    assert float(full - plain) == pytest.approx(0.3 * temporal + 0.7 * spatial, rel=1e-4)
+    # Off in the config: compiled out, the loss is the plain one whatever is passed.
+    _, off, _ = _agent()
+    assert not off.smoothing
+    assert float(off.actor_loss(agent.actor, agent.critic, b.obs, hp, b.next_obs, key)) == (
+        pytest.approx(float(plain), rel=1e-6))
+
+
+def test_caps_temporal_term_pulls_the_policy_of_successive_states_together():
+    """With the critic's pull taken out (a zero critic), actor steps on the temporal term alone
+    shrink the change of mu from each state to its successor."""
+    cfg, ddpg, agent = _agent(smooth_temporal=1.0, actor_lr=3e-3)
+    hp = CoreParams.from_config(cfg, jnp.ones(4), BONUS)
+    agent = agent.replace(critic=jax.tree.map(jnp.zeros_like, agent.critic))
+    b = _batch()
+    gap = lambda a: float(jnp.mean((ddpg.policy(a.policy_params, b.obs)  # noqa: E731
+                                    - ddpg.policy(a.policy_params, b.next_obs)) ** 2))
+    step = jax.jit(lambda a, k: ddpg._actor_step(a, b.obs, b.next_obs, k, hp, jnp.bool_(True),
+                                                 jnp.float32(1))[0])
+    before = gap(agent)
+    for i in range(50):
+        agent = step(agent, jax.random.PRNGKey(i))
+    assert gap(agent) < 0.2 * before
+
+
+@pytest.mark.parametrize("field", ["smooth_temporal", "smooth_spatial", "smooth_sigma"])
+def test_negative_caps_weights_are_refused(field):
+    with pytest.raises(ValueError, match=f"agent.{field} must be a finite number >= 0"):
+        AgentConfig(**{field: -0.1})
+
+
 def test_layernorm_makes_the_critic_blind_to_the_scale_of_a_layer():
     mlp = MLP((8, 8), 1)
     x = jax.random.normal(jax.random.PRNGKey(0), (5, 3))
@@ -215,8 +257,9 @@ def test_learning_rates_follow_the_cosine_anneal():
     steps = {
         "critic": [leaf(ddpg.update(mid, b, jax.random.PRNGKey(0), p, actor=False)[0].critic)
                    for p in (hp, const)],
-        "actor": [leaf(ddpg._actor_step(mid, b.obs, p, jnp.bool_(True), p.lr_factor(mid.updates)
-                                        )[0].actor) for p in (hp, const)]}
+        "actor": [leaf(ddpg._actor_step(mid, b.obs, b.next_obs, jax.random.PRNGKey(1), p,
+                                        jnp.bool_(True), p.lr_factor(mid.updates))[0].actor)
+                  for p in (hp, const)]}
     for name, (annealed, plain) in steps.items():
         full = plain - leaf(getattr(agent, name))
         assert np.abs(full).max() > 0

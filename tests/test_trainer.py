@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from kamma_jax import config as C
-from kamma_jax.packs import make_env
+from kamma_jax.packs import Variant, build_pack, make_env
 from kamma_jax.trainer import AgentSpec, Trainer, actor_period, stack_specs
 from tests.conftest import with_algo
 
@@ -141,3 +141,11 @@ def test_trainer_refuses_an_env_without_four_wheel_actions(tiny_cfg):
 
     with pytest.raises(ValueError, match="takes 2 action dimensions"):
         Trainer(SkidSteerEnv(task=TaskParams(action_dim=2)), tiny_cfg)
+
+
+def test_a_pack_compiles_the_caps_terms_in_only_where_an_agent_uses_them(tiny_cfg):
+    smooth = C.override(tiny_cfg, ["agent.smooth_temporal=0.5"])
+    mixed = build_pack([Variant("plain", tiny_cfg, (0,)), Variant("caps", smooth, (0,))])
+    plain = build_pack([Variant("plain", tiny_cfg, (0, 1))])
+    assert mixed.trainer.ddpg.smoothing and not plain.trainer.ddpg.smoothing
+    np.testing.assert_allclose(np.asarray(mixed.specs.core.smooth_temporal), [0.0, 0.5])

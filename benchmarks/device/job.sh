@@ -5,7 +5,8 @@
 # KAMMA-GV and KAMMA 4D at 10 seeds (tuned grid); gvcos, 4dcos: KAMMA-GV and KAMMA 4D
 # with cosine-annealed learning rates (configs/grids/anneal.yaml; seeds of gv and 4d); anneal:
 # 4d, 4dcos and gvcos as one program (30 agents: the GPU is far from saturated by 10); 4dgvcos:
-# 4d and gvcos as one program (20 agents); dr:
+# 4d and gvcos as one program (20 agents); smooth: KAMMA 4D with and without the CAPS
+# smoothness terms (configs/grids/smooth.yaml, 30 agents); dr:
 # issue 12's DR KAMMA-GV (its non-DR twin is gv); throughput, cone: the trainer at 64 vs 16
 # updates and the friction cones' cost; diagnosis: issue 10's single-mechanism rows beside their
 # thesis baseline (60 agents); ablation: the default core at 16 updates (10 seeds) beside each
@@ -33,6 +34,7 @@ for s in $(cat $S/steps); do
     gvcos) grid gvcos anneal --variants kamma-gv-lrcos ;;
     4dcos) grid 4dcos anneal --variants kamma-lrcos ;;
     anneal) grid anneal anneal ;;
+    smooth) grid smooth smooth ;;
     4dgvcos) grid 4dgvcos anneal --variants kamma kamma-gv-lrcos ;;
     dr) grid dr dr --variants kamma-gv-dr ;;
     throughput) step throughput python3 -m benchmarks.trainer_throughput --envs 256 --updates 64 16 \

@@ -1,0 +1,22 @@
+# Issue 10: three of KAMMA 4D's ten default seeds chatter at full size (results/gpu-anneal:
+# smoothness 0.55, 1.81 and 6.88 N^2m^2 against the Controller's 0.015, its three worst trackers).
+# CAPS (Mysore et al. 2021) in the actor loss: the mean squared change of mu from a state to its
+# stored successor (temporal) and under noise of std 0.05 on the normalised state (spatial), at
+# two weights, beside the default on the same seeds (20-29, those of results/gpu-anneal). The
+# weights are traced data: all 30 agents share one compiled program.
+name: smooth
+seeds: 10
+seed: 20
+set:
+  - train.checkpoint_every=1000000
+  - train.checkpoint_replay=false
+variants:
+  kamma: configs/kamma.yaml
+  kamma-caps-0.1:
+    config: configs/kamma.yaml
+    set: [agent.smooth_temporal=0.1, agent.smooth_spatial=0.1]
+  kamma-caps-1:
+    config: configs/kamma.yaml
+    set: [agent.smooth_temporal=1.0, agent.smooth_spatial=1.0]
+tables:
+  kamma: [kamma, kamma-caps-0.1, kamma-caps-1, controller]
