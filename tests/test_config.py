@@ -179,7 +179,7 @@ def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
     shaped = [["default-upd64"], ["default-batch2048"], ["default-nstep3"]]
     for name, agents, own in (("diagnosis", 21 * 5 + 2 * 10, shaped),
                               ("small-cpu", 5 * 5, [["default-gv-dr"]]),
-                              ("anneal", 3 * 10, []), ("smooth", 3 * 10, []),
+                              ("anneal", 3 * 10, []), ("smooth", 4 * 10, []),
                               ("smooth-q", 2 * 5, [])):
         grid = load_grid(name)
         groups = packs(grid, None)

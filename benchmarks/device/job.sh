@@ -6,7 +6,7 @@
 # with cosine-annealed learning rates (configs/grids/anneal.yaml; seeds of gv and 4d); anneal:
 # 4d, 4dcos and gvcos as one program (30 agents: the GPU is far from saturated by 10); 4dgvcos:
 # 4d and gvcos as one program (20 agents); smooth: KAMMA 4D with and without the CAPS
-# smoothness terms (configs/grids/smooth.yaml, 30 agents); dr:
+# smoothness terms or a 5x pre-activation penalty (configs/grids/smooth.yaml, 40 agents); dr:
 # issue 12's DR KAMMA-GV (its non-DR twin is gv); throughput, cone: the trainer at 64 vs 16
 # updates and the friction cones' cost; diagnosis: issue 10's single-mechanism rows beside their
 # thesis baseline (60 agents); ablation: the default core at 16 updates (10 seeds) beside each
