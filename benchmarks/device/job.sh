@@ -7,7 +7,7 @@
 # 4d, 4dcos and gvcos as one program (30 agents: the GPU is far from saturated by 10); 4dgvcos:
 # 4d and gvcos as one program (20 agents); smooth: KAMMA 4D with and without the CAPS
 # smoothness terms or a 5x pre-activation penalty (configs/grids/smooth.yaml, 40 agents); dr:
-# issue 12's DR KAMMA-GV (its non-DR twin is gv); throughput, cone: the trainer at 64 vs 16
+# issue 12's DR KAMMA-GV (its non-DR twin is gv); dr4d: DR KAMMA 4D (twin: anneal's kamma); throughput, cone: the trainer at 64 vs 16
 # updates and the friction cones' cost; diagnosis: issue 10's single-mechanism rows beside their
 # thesis baseline (60 agents); ablation: the default core at 16 updates (10 seeds) beside each
 # ingredient taken out and the robust combination on the thesis file (35 agents); nstep3,
@@ -37,6 +37,7 @@ for s in $(cat $S/steps); do
     smooth) grid smooth smooth ;;
     4dgvcos) grid 4dgvcos anneal --variants kamma kamma-gv-lrcos ;;
     dr) grid dr dr --variants kamma-gv-dr ;;
+    dr4d) grid dr4d dr --variants kamma-dr ;;
     throughput) step throughput python3 -m benchmarks.trainer_throughput --envs 256 --updates 64 16 \
       --iterations 20 --json $S/trainer_throughput.json ;;
     cone) step cone python3 -m benchmarks.friction_cone --envs 256 4096 65536 --steps 10 --repeats 5 \
