@@ -49,13 +49,28 @@ class StopFlag:
     current chunk and its checkpoint; a second one stops at once. Elsewhere (start-up,
     compilation, saving the policies, evaluation) a signal stops at once: nothing done there is
     lost, because every file is written whole or not at all and a resumed run redoes that step.
+    Python runs the handler wherever the main thread is, and where that is a callback whose
+    exceptions are ignored (JAX's garbage-collection hook during compilation) the stop would be
+    lost; so such a stop is also noted, and the next change of `phase` stops on it.
     """
 
     def __init__(self) -> None:
         self.signum: int | None = None
         self.deferring = False
-        self.phase = "while starting"
+        self._phase = "while starting"
+        self._stopped: int | None = None
         self._old: dict[int, Any] = {}
+
+    @property
+    def phase(self) -> str:
+        """Where the run is, for the stop message ("while compiling", ...)."""
+        return self._phase
+
+    @phase.setter
+    def phase(self, phase: str) -> None:
+        if self._stopped is not None:
+            raise KeyboardInterrupt(signal.Signals(self._stopped).name)
+        self._phase = phase
 
     def __enter__(self) -> StopFlag:
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -69,6 +84,7 @@ class StopFlag:
             say(f"received {name}: finishing the current chunk, then writing a checkpoint "
                 "(a second signal stops at once)")
             return
+        self._stopped = signum
         raise KeyboardInterrupt(name)
 
     def __exit__(self, *exc: Any) -> bool:

@@ -273,3 +273,27 @@ def test_a_failed_checkpoint_write_is_a_clear_error(tiny_cfg, tiny_trainer, tmp_
         checkpointing.save(mngr, 3, state, {}, with_replay=True)
     assert str(err.value) == (f"writing checkpoint 3 to {tmp_path / 'checkpoints'} failed "
                               "(OSError: [Errno 28] No space left on device)")
+
+
+def test_a_stop_swallowed_by_an_ignoring_callback_stops_at_the_next_phase():
+    """The handler raises wherever the main thread is; inside JAX's garbage-collection hook
+    (during compilation) that exception is printed and dropped. The next phase change stops."""
+    from kamma_jax.runner import StopFlag
+
+    with StopFlag() as stop:
+        stop.phase = "while compiling"
+        try:  # what "Exception ignored in: <function _xla_gc_callback ...>" does
+            stop._handle(signal.SIGTERM, None)
+        except KeyboardInterrupt:
+            pass
+        with pytest.raises(KeyboardInterrupt, match="SIGTERM"):
+            stop.phase = "while training"
+        assert stop.phase == "while compiling"  # the stop message names where it landed
+    # A signal noted in the training loop stops after its chunk; once the loop has ended (the
+    # last chunk), the run goes on to save and evaluate as before.
+    with StopFlag() as stop:
+        stop.deferring = True
+        stop._handle(signal.SIGINT, None)
+        stop.deferring = False
+        stop.phase = "while saving the policies"
+        assert stop.signum == signal.SIGINT
