@@ -2,16 +2,17 @@
 # The GPU sweep, started by benchmarks/device/call.sh in the background: runs the steps named in
 # /tmp/res/steps (call.sh's second argument) in that order. thesis, tuned: the nine-variant
 # grids at 10 seeds (90 agents each; issue 10's final tables, issue 11's grid timing); gv, 4d:
-# the project default's KAMMA-GV and KAMMA 4D at 10 seeds (tuned grid); gvcos, 4dcos: KAMMA-GV and KAMMA 4D
-# with cosine-annealed learning rates (configs/grids/anneal.yaml; seeds of gv and 4d); anneal:
-# 4d, 4dcos and gvcos as one program (30 agents: the GPU is far from saturated by 10); 4dgvcos:
-# 4d and gvcos as one program (20 agents); smooth: KAMMA 4D with and without the CAPS
-# smoothness terms or a 5x pre-activation penalty (configs/grids/smooth.yaml, 40 agents); dr:
-# issue 12's DR KAMMA-GV (its non-DR twin is gv); dr4d: DR KAMMA 4D (twin: anneal's kamma);
-# throughput, cone: the trainer at 64 vs 16 updates and the friction cones' cost; diagnosis: issue 10's single-mechanism rows beside their
-# thesis baseline (60 agents); ablation: the default core at 16 updates (10 seeds) beside each
-# ingredient taken out and the robust combination on the thesis file (35 agents); nstep3,
-# batch2048: the rows with other array shapes;
+# the project default's KAMMA-GV and KAMMA 4D at 10 seeds (tuned grid); gvcos, 4dcos: KAMMA-GV
+# and KAMMA 4D with cosine-annealed learning rates (configs/grids/anneal.yaml; seeds of gv and
+# 4d); anneal: 4d, 4dcos and gvcos as one program (30 agents: the GPU is far from saturated by
+# 10); 4dgvcos: 4d and gvcos as one program (20 agents); smooth: KAMMA 4D with and without the
+# CAPS smoothness terms or a 5x pre-activation penalty (configs/grids/smooth.yaml, 40 agents);
+# dr: issue 12's DR KAMMA-GV (its non-DR twin is gv); dr4d: DR KAMMA 4D (twin: anneal's kamma);
+# throughput, cone: the trainer at 64 vs 16 updates and the friction cones' cost; diagnosis:
+# issue 10's single-mechanism rows beside their thesis baseline (60 agents); ablation: the
+# default core at 16 updates (10 seeds) beside each ingredient taken out and the robust
+# combination on the thesis file (35 agents); nstep3, batch2048: the rows with other array
+# shapes;
 # adaptive4d, adaptivegv: issue 13's adaptive grid (configs/grids/adaptive.yaml) in its two packs.
 # Shift suites and sim2sim run on the CPU from the policies that come back
 # (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds instead of the grid's own count
