@@ -167,17 +167,20 @@ class DDPG:
                    next_obs: jax.Array | None = None, key: jax.Array | None = None) -> jax.Array:
         """-Q_0(s, mu(s)) plus the pre-activation penalty and, where compiled in (`smoothing`),
         the CAPS terms on `next_obs` and on noise drawn from `key`, averaged over the batch."""
-        z = self.actor.apply(actor, obs)
-        mu = jax.nn.sigmoid(z)
-        q = self.critic.apply(critic, obs, mu * hp.action_mask, hp.layernorm)[..., 0]
-        per_slot = lambda x: jnp.mean(jnp.sum(x * hp.action_mask, -1) / jnp.sum(hp.action_mask))  # noqa: E731
-        loss = -jnp.mean(q) + hp.preact_penalty * per_slot(z**2)
-        if self.smoothing and next_obs is not None and key is not None:
-            mu_next = jax.nn.sigmoid(self.actor.apply(actor, next_obs))
+        caps = self.smoothing and next_obs is not None and key is not None
+        inputs = obs
+        if caps:  # one actor pass over s, its successor and its noisy neighbour
             near = obs + hp.smooth_sigma * jax.random.normal(key, obs.shape)
-            mu_near = jax.nn.sigmoid(self.actor.apply(actor, near))
-            loss += (hp.smooth_temporal * per_slot((mu - mu_next) ** 2)
-                     + hp.smooth_spatial * per_slot((mu - mu_near) ** 2))
+            inputs = jnp.concatenate([obs, next_obs, near])
+        z = self.actor.apply(actor, inputs)
+        mu = jax.nn.sigmoid(z)
+        n = obs.shape[0]
+        q = self.critic.apply(critic, obs, mu[:n] * hp.action_mask, hp.layernorm)[..., 0]
+        per_slot = lambda x: jnp.mean(jnp.sum(x * hp.action_mask, -1) / jnp.sum(hp.action_mask))  # noqa: E731
+        loss = -jnp.mean(q) + hp.preact_penalty * per_slot(z[:n] ** 2)
+        if caps:
+            loss += (hp.smooth_temporal * per_slot((mu[:n] - mu[n:2 * n]) ** 2)
+                     + hp.smooth_spatial * per_slot((mu[:n] - mu[2 * n:]) ** 2))
         return loss
 
     def update(self, agent: AgentState, batch: Transition, key: jax.Array, hp: CoreParams,
