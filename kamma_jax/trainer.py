@@ -282,6 +282,9 @@ class Trainer:
         u, expert_acts = learners.act(spec.rule, k_mask, p, u_agent, u_expert, preferred)
         nxt = jax.vmap(self.env.step)(ts.env_state, 2.0 * (u @ spec.embed) - 1.0)
         r_env = nxt.reward
+        # The noise-free policy's own chatter on training states (see `policy_change` below).
+        change = (self.ddpg.policy(agent0.policy_params, nxt.obs) - mu) * spec.action_mask
+        policy_change = jnp.sum((change @ spec.embed) ** 2, -1).mean()
         r = learners.stored_reward(spec.rule, p, r_env, u, u_agent, u_expert)
         truncated = nxt.info["truncation"]
         terminal = nxt.done * (1.0 - truncated * spec.bootstrap_truncation)
@@ -326,7 +329,7 @@ class Trainer:
         metrics = {
             "reward_true": r_env.mean(), "reward_shaped": r.mean(), "expert_weight": p,
             "expert_acted": expert_acts.mean(), "expert_q_preferred": preferred.mean(),
-            "abs_speed_error": nxt.metrics["abs_e_v"].mean(),
+            "abs_speed_error": nxt.metrics["abs_e_v"].mean(), "policy_change": policy_change,
             "episode_return_true_sum": jnp.sum(jnp.where(done, ep_true, 0.0)),
             "episode_return_shaped_sum": jnp.sum(jnp.where(done, ep_shaped, 0.0)),
             "episodes_finished": done.sum(), "ready": ready,

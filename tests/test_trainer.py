@@ -149,3 +149,20 @@ def test_a_pack_compiles_the_caps_terms_in_only_where_an_agent_uses_them(tiny_cf
     plain = build_pack([Variant("plain", tiny_cfg, (0, 1))])
     assert mixed.trainer.ddpg.smoothing and not plain.trainer.ddpg.smoothing
     np.testing.assert_allclose(np.asarray(mixed.specs.core.smooth_temporal), [0.0, 0.5])
+
+
+def test_policy_change_is_the_noise_free_actions_step_to_step_change(tiny_trainer, tiny_cfg):
+    # One iteration from the start (the replay is empty, so no update changes the policy): the
+    # metric is the mean over envs of sum over wheels (mu(s') - mu(s))^2, recomputed here from
+    # the stored transition and the policy's parameters, with the exploration noise left out.
+    spec = AgentSpec.from_config(tiny_cfg, 7)
+    ts = tiny_trainer.init(stack_specs([spec]))
+    one = jax.tree.map(lambda x: x[0], ts)
+    new, m = jax.jit(tiny_trainer._iteration)(spec, one)
+    params = new.agent.policy_params
+    stored = jax.tree.map(lambda x: np.asarray(x[:tiny_cfg.train.num_envs]), new.replay.data)
+    mu = np.asarray(tiny_trainer.ddpg.policy(params, jnp.asarray(stored.obs)))
+    mu_next = np.asarray(tiny_trainer.ddpg.policy(params, jnp.asarray(stored.next_obs)))
+    expected = np.mean(np.sum((mu_next - mu) ** 2, -1))  # KAMMA 4D: one slot per wheel
+    assert expected > 0
+    np.testing.assert_allclose(float(m["policy_change"]), expected, rtol=1e-5)
