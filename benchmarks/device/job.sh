@@ -6,7 +6,8 @@
 # and KAMMA 4D with cosine-annealed learning rates (configs/grids/anneal.yaml; seeds of gv and
 # 4d); anneal: 4d, 4dcos and gvcos as one program (30 agents: the GPU is far from saturated by
 # 10); 4dgvcos: 4d and gvcos as one program (20 agents); smooth: KAMMA 4D with and without the
-# CAPS smoothness terms or a 5x pre-activation penalty (configs/grids/smooth.yaml, 40 agents);
+# CAPS smoothness terms or a 5x pre-activation penalty (configs/grids/smooth.yaml, 40 agents;
+# smooth3: without the CAPS-1 row, 30 agents);
 # dr: issue 12's DR KAMMA-GV (its non-DR twin is gv); dr4d: DR KAMMA 4D (twin: anneal's kamma);
 # throughput, cone: the trainer at 64 vs 16 updates and the friction cones' cost; diagnosis:
 # issue 10's single-mechanism rows beside their thesis baseline (60 agents); ablation: the
@@ -36,6 +37,7 @@ for s in $(cat $S/steps); do
     4dcos) grid 4dcos anneal --variants kamma-lrcos ;;
     anneal) grid anneal anneal ;;
     smooth) grid smooth smooth ;;
+    smooth3) grid smooth smooth --variants kamma kamma-caps-0.1 kamma-preact-0.05 ;;
     4dgvcos) grid 4dgvcos anneal --variants kamma kamma-gv-lrcos ;;
     dr) grid dr dr --variants kamma-gv-dr ;;
     dr4d) grid dr4d dr --variants kamma-dr ;;
