@@ -10,7 +10,8 @@
 # smooth3: without the CAPS-1 row, 30 agents);
 # dr: issue 12's DR KAMMA-GV (its non-DR twin is gv); dr4d: DR KAMMA 4D (twin: anneal's kamma);
 # throughput, cone: the trainer at 64 vs 16 updates and the friction cones' cost; diagnosis:
-# issue 10's single-mechanism rows beside their thesis baseline (60 agents); ablation: the
+# issue 10's single-mechanism rows beside their thesis baseline (60 agents; diagnosis1 and
+# diagnosis2: its two halves, each with the baseline, 30 and 35 agents); ablation: the
 # default core at 16 updates (10 seeds) beside each ingredient taken out and the robust
 # combination on the thesis file (35 agents); nstep3, batch2048: the rows with other array
 # shapes;
@@ -48,6 +49,10 @@ for s in $(cat $S/steps); do
     nstep3) grid nstep3 diagnosis --variants default-nstep3 ;;
     diagnosis) grid diagnosis diagnosis --variants thesis gamma-0.99 gamma-0.97 reward-x0.1 \
       obs-norm q-bound preact-0.01 trunc-terminal noise-per-env handover-150k td3 layernorm ;;
+    diagnosis1) grid diagnosis1 diagnosis --variants thesis gamma-0.99 gamma-0.97 reward-x0.1 \
+      obs-norm q-bound ;;
+    diagnosis2) grid diagnosis2 diagnosis --variants thesis preact-0.01 trunc-terminal \
+      noise-per-env handover-150k td3 layernorm ;;
     ablation) grid ablation diagnosis --variants default default-ddpg default-no-layernorm \
       default-no-obs-norm default-no-q-bound robust ;;
     batch2048) grid batch2048 diagnosis --variants default-batch2048 ;;
