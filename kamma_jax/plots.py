@@ -1,6 +1,6 @@
-"""Figures of a grid's results: error and smoothness against speed, torque and reward curves,
-expert probability, curriculum progress and the learner-vs-Controller probe error against
-episodes."""
+"""Figures of a grid's results: error and smoothness against speed, torque, reward and
+policy-change curves, expert probability, curriculum progress and the learner-vs-Controller
+probe error against episodes."""
 
 from __future__ import annotations
 
@@ -71,6 +71,35 @@ def training_curves(results: dict[str, Any], out: Path, names: list[str], path: 
     plt.close(fig)
 
 
+def chatter_curves(results: dict[str, Any], out: Path, names: list[str], path: Path) -> None:
+    """`policy_change` (the noise-free policy's squared action change from a training state to
+    its successor) against episodes, log scale: mean per variant (thick), each seed (thin), so a
+    seed that starts to chatter shows where it starts."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for i, n in enumerate(_learners(names)):
+        r = results["variants"][n]
+        hist = history(out / r["run_dir"] / "metrics.csv", max(r["agents"]) + 1)
+        mine = [hist[j] for j in r["agents"]]
+        if "policy_change" not in mine[0]:
+            continue
+        ys = np.array([h["policy_change"] for h in mine], float)
+        for y in ys:
+            ax.plot(mine[0]["episodes"], y, color=f"C{i}", alpha=0.3, lw=0.8)
+        ax.plot(mine[0]["episodes"], ys.mean(0), color=f"C{i}", lw=2, label=n)
+    if ax.lines:
+        ax.set_yscale("log")
+        ax.legend(fontsize=7)
+    else:
+        ax.text(0.5, 0.5, "no policy_change in these runs' metrics.csv", ha="center",
+                transform=ax.transAxes)
+    ax.set_xlabel("training episodes (all envs)")
+    ax.set_ylabel("policy change per step\n(actor units², summed over wheels)")
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def handover_curves(results: dict[str, Any], out: Path, names: list[str], path: Path) -> None:
     """Expert probability p (chunk mean), curriculum progress and, with probe pairs, the
     learner's probe tracking error over the Controller's on the same commands, against training
@@ -111,7 +140,8 @@ def handover_curves(results: dict[str, Any], out: Path, names: list[str], path: 
 
 
 def grid_figures(results: dict[str, Any], tables: dict[str, list[str]], out: Path) -> list[Path]:
-    """All PNGs of a grid: per table, error and smoothness curves; torque and reward curves."""
+    """All PNGs of a grid: per table, error and smoothness curves; torque, reward, hand-over and
+    policy-change curves."""
     made = []
     for table, names in tables.items():
         tag = table.replace(".", "_")
@@ -125,5 +155,8 @@ def grid_figures(results: dict[str, Any], tables: dict[str, list[str]], out: Pat
             made.append(p)
         p = out / f"table{tag}_handover.png"
         handover_curves(results, out, names, p)
+        made.append(p)
+        p = out / f"table{tag}_chatter_training.png"
+        chatter_curves(results, out, names, p)
         made.append(p)
     return made

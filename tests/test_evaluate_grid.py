@@ -87,7 +87,8 @@ def test_a_dr_run_is_measured_on_the_nominal_robot(env):
 def test_grid_writes_every_file(tiny_grid):
     for name in ("results.json", "tables.md", "table5_2_tracking_error.png",
                  "table5_2_smoothness.png", "table5_2_torque_training.png",
-                 "table5_2_reward_training.png", "table5_2_handover.png"):
+                 "table5_2_reward_training.png", "table5_2_handover.png",
+                 "table5_2_chatter_training.png"):
         assert (tiny_grid / name).is_file() and (tiny_grid / name).stat().st_size > 100, name
     tables = (tiny_grid / "tables.md").read_text()
     assert "| kamma |" in tables and "| kamma-il |" in tables and "| Controller |" in tables
