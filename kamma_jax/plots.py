@@ -22,6 +22,13 @@ def _learners(names: list[str]) -> list[str]:
     return [n for n in names if n != "controller"]
 
 
+def _seed_histories(results: dict[str, Any], out: Path, name: str) -> list[dict[str, np.ndarray]]:
+    """The training metrics of each seed of variant `name`, read from its pack's metrics.csv."""
+    r = results["variants"][name]
+    hist = history(out / r["run_dir"] / "metrics.csv", max(r["agents"]) + 1)
+    return [hist[j] for j in r["agents"]]
+
+
 def speed_curves(results: dict[str, Any], names: list[str], metric: str, path: Path) -> None:
     """Metric against commanded speed: mean per variant (thick), each seed (thin), references."""
     v = np.asarray(results["commands"], float)
@@ -52,9 +59,7 @@ def training_curves(results: dict[str, Any], out: Path, names: list[str], path: 
     fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.3 * len(names)), squeeze=False,
                              sharex=True)
     for ax, n in zip(axes[:, 0], names, strict=True):
-        r = results["variants"][n]
-        hist = history(out / r["run_dir"] / "metrics.csv", max(r["agents"]) + 1)
-        mine = [hist[j] for j in r["agents"]]
+        mine = _seed_histories(results, out, n)
         x = mine[0]["episodes"]
         keys = ([f"torque_{w}" for w in WHEELS] if kind == "torque"
                 else ["reward_true", "reward_shaped"])
@@ -77,9 +82,7 @@ def chatter_curves(results: dict[str, Any], out: Path, names: list[str], path: P
     seed that starts to chatter shows where it starts."""
     fig, ax = plt.subplots(figsize=(7, 4))
     for i, n in enumerate(_learners(names)):
-        r = results["variants"][n]
-        hist = history(out / r["run_dir"] / "metrics.csv", max(r["agents"]) + 1)
-        mine = [hist[j] for j in r["agents"]]
+        mine = _seed_histories(results, out, n)
         if "policy_change" not in mine[0]:
             continue
         ys = np.array([h["policy_change"] for h in mine], float)
@@ -107,9 +110,7 @@ def handover_curves(results: dict[str, Any], out: Path, names: list[str], path: 
     names = _learners(names)
     fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
     for i, n in enumerate(names):
-        r = results["variants"][n]
-        hist = history(out / r["run_dir"] / "metrics.csv", max(r["agents"]) + 1)
-        mine = [hist[j] for j in r["agents"]]
+        mine = _seed_histories(results, out, n)
         x = mine[0]["episodes"]
         curves = {key: np.array([h[key] for h in mine], float)
                   for key in ("expert_weight", "curriculum_progress") if key in mine[0]}
