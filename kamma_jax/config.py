@@ -280,10 +280,14 @@ class TrainConfig:
         "buffer and is no longer identical to an uninterrupted one", default=True)
     evaluate: bool = _doc("run the SPEC §7 evaluation at the end and write eval.json",
                           default=True)
+    eval_commands: int = _doc(
+        "speed commands of the evaluation ramp, linspace(1, 2, n) m/s; SPEC §7's protocol is 50 "
+        "(fewer only for a quick check, whose numbers do not compare with the protocol's)",
+        default=50)
 
     def __post_init__(self) -> None:
         _positive("train", self, "num_envs episodes num_seeds chunk_iterations checkpoint_every "
-                  "keep_checkpoints")
+                  "keep_checkpoints eval_commands")
         if self.seed < 0:
             raise ValueError(f"train.seed must be >= 0, got {self.seed!r}")
 

@@ -1,4 +1,4 @@
-"""The evaluation protocol of SPEC §7, jitted over all seeds and all 50 ramp commands at once.
+"""The evaluation protocol of SPEC §7, jitted over all seeds and all ramp commands at once.
 
     python -m kamma_jax.evaluate RUN_DIR      # writes RUN_DIR/eval.json
     python -m kamma_jax.evaluate RUN_DIR --set robot.mass=30 | --suite robustness
@@ -26,6 +26,11 @@ from kamma_jax.trainer import agent_map
 
 RAMP = (1.0, 2.0, 50)
 """Evaluation commands: linspace(1.0, 2.0, 50) m/s, yaw rate 0."""
+
+
+def run_ramp(cfg: Any) -> tuple[float, float, int]:
+    """SPEC §7's ramp with the config's number of commands (train.eval_commands)."""
+    return (RAMP[0], RAMP[1], cfg.train.eval_commands)
 METRICS = ("tracking_error", "smoothness", "steady_state_error", "rise_time", "env_return")
 STEADY_SECONDS = 3.0
 RISE_FRACTION = 0.05
@@ -83,9 +88,10 @@ def _jsonable(x: Any) -> Any:
     return x
 
 
-def reference_rows(env: Any, steps: int) -> dict[str, Any]:
+def reference_rows(env: Any, steps: int, ramp: tuple[float, float, int] = RAMP
+                   ) -> dict[str, Any]:
     """The expert Controller's per-episode metrics and the full-torque bound on the ramp."""
-    cmds = jnp.asarray(ramp_commands(), jnp.float32)
+    cmds = jnp.asarray(ramp_commands(ramp), jnp.float32)
     ep = jax.jit(lambda c: rollout(env, env.expert_action, c, steps))(cmds)
     ctrl = episode_metrics(ep, cmds, env.dt)
     bound = np.asarray(jax.jit(lambda c: full_torque_bound(env, c))(cmds))
@@ -93,9 +99,10 @@ def reference_rows(env: Any, steps: int) -> dict[str, Any]:
 
 
 def agent_rows(env: Any, act: Callable[[Any, jax.Array], jax.Array], params: Any,
-               steps: int) -> dict[str, np.ndarray]:
-    """Per-agent, per-episode metrics (agents, 50) for stacked `params`; `act(p, obs)` -> action."""
-    cmds = jnp.asarray(ramp_commands(), jnp.float32)
+               steps: int, ramp: tuple[float, float, int] = RAMP) -> dict[str, np.ndarray]:
+    """Per-agent, per-episode metrics (agents, commands) for stacked `params`; `act(p, obs)` ->
+    action."""
+    cmds = jnp.asarray(ramp_commands(ramp), jnp.float32)
     mesh = getattr(getattr(jax.tree.leaves(params)[0], "sharding", None), "mesh", None)
 
     @jax.jit
@@ -144,17 +151,17 @@ def evaluate_run(run_dir: str | Path, run: LoadedRun | None = None) -> dict[str,
     run = run or load_run(run_dir)
     env = nominal_env(run.cfg) if run.cfg.randomization.enabled else run.env
     trainer, params, specs, history = run.trainer, run.policy_params, run.specs, run.history
-    steps = run.cfg.robot.episode_steps
+    steps, ramp = run.cfg.robot.episode_steps, run_ramp(run.cfg)
     rows = agent_rows(env, lambda p, o: trainer.deterministic_action(p[0], p[1], o),
-                      (params, specs), steps)
-    refs = reference_rows(env, steps)
+                      (params, specs), steps, ramp)
+    refs = reference_rows(env, steps, ramp)
     n = len(run.labels)
-    out: dict[str, Any] = {"commands": ramp_commands(), "run": run.cfg.name,
+    out: dict[str, Any] = {"commands": ramp_commands(ramp), "run": run.cfg.name,
                            "iterations": run.iterations,
                            "labels": run.labels, "seeds": [int(s) for s in distributed.gather(specs.seed)]}
     for key in METRICS:
         out[key] = rows[key]
-    # The Controller is deterministic: the same 50 values stand for every seed.
+    # The Controller is deterministic: the same values stand for every seed.
     out["controller"] = {k: [v] * n for k, v in refs["controller"].items()}
     out["full_torque_bound"] = refs["full_torque_bound"]
     conv = [convergence(history[i]["reward_true"], history[i]["episodes"])
@@ -187,7 +194,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.set or args.suite:
         return _shifted(args)
     run = load_run(args.run_dir)
-    print(f"evaluating {len(run.labels)} agent(s) on the SPEC §7 ramp (50 commands from rest)…",
+    print(f"evaluating {len(run.labels)} agent(s) on the SPEC §7 ramp "
+          f"({run.cfg.train.eval_commands} commands from rest)…",
           file=sys.stderr)
     res = evaluate_run(args.run_dir, run)
     s = res["summary"]

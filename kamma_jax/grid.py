@@ -282,7 +282,7 @@ def tables_md(results: dict[str, Any], tables: dict[str, list[str]], reps: int =
     ci_note = (f"95 % stratified-bootstrap interval over seeds ({reps} resamples, rliable)" if intervals
                else "no interval: rliable is not installed here; `python -m kamma_jax.stats DIR` adds it")
     lines = [f"# {results['grid']} grid: {stats.seeds_line(results)}", "",
-             "Tracking error (m/s) and smoothness are mean ± std over all 50 ramp episodes of all "
+             "Tracking error (m/s) and smoothness are mean ± std over all ramp episodes of all "
              "seeds. IQM: interquartile mean over seeds of the per-seed mean tracking error (with "
              f"fewer than 4 seeds it trims nothing and equals the mean), {ci_note}. Median seed: "
              "median over seeds of the per-seed mean tracking error. Collapsed: "

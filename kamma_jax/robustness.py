@@ -7,11 +7,11 @@ A shift is a list of settings `group.FIELD=VALUE`: `robot.*` and `task.*` replac
 run's `RobotParams` / `TaskParams`; `randomization.*` makes a fixed shift of a
 `Randomization` field (a degenerate range low = high, with every other range at its identity,
 so `randomization.torque_gain=0.9` is a 0.9 motor gain and `randomization.latency_prob=1` is one
-step of action latency); `ramp=[LOW, HIGH]` replaces the 1-2 m/s ramp of SPEC §7 (still 50
-commands). The run's own training randomisation is off in every shift: a shift is one fixed
-robot. The trained policies and the Controller (with the nominal robot's gains: a fixed design,
-like the policy) drive the shifted robot from rest, as in SPEC §7. Each shift writes
-RUN_DIR/eval_shift_NAME.json; the suite also writes robustness.json and robustness.md.
+step of action latency); `ramp=[LOW, HIGH]` replaces the 1-2 m/s ramp of SPEC §7 (still
+train.eval_commands commands). The run's own training randomisation is off in every shift: a
+shift is one fixed robot. The trained policies and the Controller (with the nominal robot's
+gains: a fixed design, like the policy) drive the shifted robot from rest, as in SPEC §7. Each
+shift writes RUN_DIR/eval_shift_NAME.json; the suite also writes robustness.json and robustness.md.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from kamma_jax import config as C
 from kamma_jax.envs import Randomization
 from kamma_jax.envs.randomization import RANGES
 from kamma_jax.errors import UserError
-from kamma_jax.evaluate import RAMP, _jsonable, episode_metrics, ramp_commands, rollout
+from kamma_jax.evaluate import _jsonable, episode_metrics, ramp_commands, rollout, run_ramp
 from kamma_jax.packs import LoadedRun, make_env
 from kamma_jax.rundir import RunDir, write_json, write_text
 
@@ -90,12 +90,12 @@ def shifted(cfg: C.ExperimentConfig, settings: tuple[Setting, ...]
             ) -> tuple[C.ExperimentConfig, tuple[float, float, int]]:
     """The run's config under `settings` (training randomisation off) and the command ramp."""
     groups: dict[str, dict[str, Any]] = {"robot": {}, "task": {}, "randomization": {}}
-    ramp = RAMP
+    ramp = run_ramp(cfg)
     for key, value in settings:
         if key == "ramp":
             if not (isinstance(value, list) and len(value) == 2):
                 raise UserError(f"ramp must be [LOW, HIGH] in m/s, got {value!r}")
-            ramp = (float(value[0]), float(value[1]), RAMP[2])
+            ramp = (float(value[0]), float(value[1]), ramp[2])
             continue
         group, _, field = key.partition(".")
         base = {"robot": cfg.robot, "task": cfg.task, "randomization": FIXED}.get(group)

@@ -231,7 +231,8 @@ def _train(variants: list[Variant], run: RunDir, resume: bool, overwrite: bool, 
         summary["eval"] = earlier["summary"]  # stopped after evaluating the same final state
     elif cfg.train.evaluate:
         stop.phase = "while evaluating"
-        say(f"evaluating {agents} agent(s) on the SPEC §7 ramp (50 commands from rest)…")
+        say(f"evaluating {agents} agent(s) on the SPEC §7 ramp ({cfg.train.eval_commands} "
+            "commands from rest)…")
         t0 = time.perf_counter()
         finished = LoadedRun(cfg, pack.env, pack.trainer, pack.specs, pack.labels,
                              state.agent.policy_params, history(run.metrics, agents),

@@ -151,7 +151,7 @@ class Claim:
     episodes: str = "all"
 
 
-EPISODE_SUBSETS = {"all": "all 50 ramp episodes",
+EPISODE_SUBSETS = {"all": "all ramp episodes",
                    "off-centre": f"the episodes with |v_cmd - 1.5| > {OFF_CENTRE:g} m/s"}
 CLAIM_METRICS = {"tracking_error": "per-seed mean tracking error",
                  "smoothness": "per-seed mean smoothness",

@@ -9,11 +9,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import jax
 import numpy as np
+import orbax.checkpoint as ocp
 import pytest
 import yaml
 
-from kamma_jax.evaluate import agent_rows
 from kamma_jax.trainer import AgentSpec, stack_specs
 from tests.conftest import TINY
 from tests.test_reliability import assert_same_policy, metrics, wait_for_checkpoint
@@ -36,10 +37,10 @@ def config(tmp: Path, name: str, **train: object) -> Path:
 
 @pytest.fixture(scope="module")
 def two_process_run(tmp_path_factory) -> Path:
-    """TWO trained and evaluated by two processes, one agent each."""
+    """TWO trained by two processes, one agent each (no ramp evaluation: the grid test below
+    evaluates across processes)."""
     tmp = tmp_path_factory.mktemp("dist")
-    out = subprocess.run(launch("--config", str(config(tmp, "eval", evaluate=True)),
-                                "--run-dir", str(tmp / "run")),
+    out = subprocess.run(launch("--config", str(config(tmp, "run")), "--run-dir", str(tmp / "run")),
                          cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr
     done = [line for line in out.stdout.splitlines() if line.startswith("done: ")]
@@ -57,16 +58,20 @@ def test_two_processes_give_the_one_process_agents(two_process_run, tiny_trainer
     state = tiny_trainer.init(specs)
     for _ in range(4):
         state, _ = tiny_trainer.run_chunk(state, specs, 25)
+    # Each agent's noise-free actions on the states it visited (its last 64 stored observations).
+    stored = int(state.replay.count[0])
+    obs = state.replay.data.obs[:, stored - 64:stored]
+    theirs = ocp.StandardCheckpointer().restore((two_process_run / "policy").absolute(),
+                                                state.agent.policy_params)
+    act = jax.jit(jax.vmap(tiny_trainer.deterministic_action))
+    one = np.asarray(act(state.agent.policy_params, specs, obs))
+    two = np.asarray(act(theirs, specs, obs))
     # Not bit for bit: each process's CPU device has its own thread pool, so float sums are
     # ordered differently (as with two devices of one process, tests/test_sharding.py), and the
-    # yaw rate's ~1e-7 rad/s of noise steers the yaw-input weights differently; the small action
-    # differences add up over the 100-step ramp episodes (measured: 0.2 % and 0.5 %).
-    ev = json.loads((two_process_run / "eval.json").read_text())
-    one = agent_rows(tiny_trainer.env, lambda p, o: tiny_trainer.deterministic_action(*p, o),
-                     (state.agent.policy_params, specs), tiny_cfg.robot.episode_steps)
-    np.testing.assert_allclose(np.mean(ev["tracking_error"], axis=1),
-                               one["tracking_error"].mean(axis=1), rtol=1e-2)
-    assert not np.allclose(*ev["tracking_error"])  # two different agents, one per process
+    # yaw rate's ~1e-7 rad/s of noise steers the yaw-input weights differently over 100 updates
+    # (measured: mean |difference| 6e-4, largest 0.023 of the [-1, 1] action).
+    assert np.abs(two - one).mean() < 5e-3 and np.abs(two - one).max() < 0.1
+    assert np.abs(one[0] - one[1]).mean() > 0.1  # two different agents (measured: 0.25 apart)
 
 
 def test_sigterm_stops_both_processes_and_resume_continues_exactly(two_process_run, tmp_path):

@@ -8,11 +8,21 @@ import shutil
 import warnings
 from pathlib import Path
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from kamma_jax import config as C
 from kamma_jax.envs import Episode
-from kamma_jax.evaluate import _nan_summary, convergence, episode_metrics, evaluate_run, reference_rows
+from kamma_jax.evaluate import (
+    _nan_summary,
+    convergence,
+    episode_metrics,
+    evaluate_run,
+    ramp_commands,
+    reference_rows,
+    rollout,
+)
 from kamma_jax.packs import make_env, nominal_env
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -77,7 +87,12 @@ def test_a_dr_run_is_measured_on_the_nominal_robot(env):
         "enabled": True, "mass_scale": [2.0, 2.0], "friction_scale": [1, 1], "damping_scale": [1, 1],
         "inertia_scale": [1, 1], "torque_gain": [1, 1], "noise_v": [0, 0], "noise_omega": [0, 0],
         "latency_prob": 0.0}})
-    te = lambda e: np.asarray(reference_rows(e, 10)["controller"]["tracking_error"])  # noqa: E731
+    cmds = jnp.asarray(ramp_commands((1.0, 2.0, 5)), jnp.float32)
+
+    def te(e):  # the Controller's tracking error over the first second
+        ep = jax.jit(lambda c: rollout(e, e.expert_action, c, 10))(cmds)
+        return episode_metrics(ep, cmds, e.dt)["tracking_error"]
+
     nominal, heavy = te(nominal_env(cfg)), te(make_env(cfg))
     np.testing.assert_allclose(nominal, te(env), rtol=1e-6)
     # The Controller saturates over the first second: twice the mass, a slower run-up (+0.016).
@@ -99,12 +114,12 @@ def test_eval_json_schema(tiny_grid):
     run_dir = next((tiny_grid / "runs").iterdir())
     ev = json.loads((run_dir / "eval.json").read_text())
     n = len(ev["labels"])
-    assert n == 2 and len(ev["commands"]) == 50
-    np.testing.assert_allclose(ev["commands"], np.linspace(1, 2, 50))
+    # The tiny grid's train.eval_commands=5: the ramp's ends and three steps of 0.25 m/s.
+    assert n == 2 and ev["commands"] == [1.0, 1.25, 1.5, 1.75, 2.0]
     for key in ("tracking_error", "smoothness", "steady_state_error", "rise_time"):
-        assert np.shape(ev[key]) == (n, 50), key
-        assert np.shape(ev["controller"][key]) == (n, 50), key
-    assert len(ev["full_torque_bound"]) == 50
+        assert np.shape(ev[key]) == (n, 5), key
+        assert np.shape(ev["controller"][key]) == (n, 5), key
+    assert len(ev["full_torque_bound"]) == 5
     assert len(ev["convergence_episode"]) == n
     assert set(ev["stability"]) >= {"per_seed", "grade", "rule"}
     res = json.loads((tiny_grid / "results.json").read_text())

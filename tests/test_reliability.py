@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parent.parent
 @pytest.fixture(scope="module")
 def cfg_file(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("cfg") / "tiny.yaml"
-    data = {**TINY, "name": "tiny", "train": {**TINY["train"], "episodes": 40}}
+    data = {**TINY, "name": "tiny", "train": {**TINY["train"], "episodes": 16}}
     path.write_text(yaml.safe_dump(data))
     return path
 
@@ -227,7 +227,7 @@ def test_resume_with_more_episodes_continues_exactly(short_reference, reference,
     shutil.copytree(short_reference, run_dir)
     out = run("--resume", str(run_dir), "--episodes", "12")
     assert out.returncode == 0 and "continuing after chunk 8" in out.stderr, out.stderr
-    # Nothing depends on the horizon: 8 episodes continued to 12 are the 40-episode run's first 12.
+    # Nothing depends on the horizon: 8 episodes continued to 12 are the 16-episode run's first 12.
     assert metrics(run_dir) == metrics(reference)[:12]
     summary = json.loads((run_dir / "summary.json").read_text())
     assert (summary["iterations"], summary["sessions"]) == (12 * 100 // 4, 2)

@@ -1,5 +1,6 @@
 # A two-variant grid small enough for CPU tests and notebooks (about 3 minutes on a 2-core CPU,
-# mostly compilation; it trains too little to learn).
+# mostly compilation; it trains too little to learn, and evaluates on 5 of SPEC §7's 50 ramp
+# commands).
 name: tiny
 seeds: 1
 seed: 20
@@ -14,6 +15,7 @@ set:
   - train.chunk_iterations=50
   - train.checkpoint_every=1000000
   - train.checkpoint_replay=false
+  - train.eval_commands=5
 variants:
   kamma: configs/kamma.yaml
   kamma-il: configs/kamma-il.yaml
