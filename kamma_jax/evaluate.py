@@ -26,11 +26,6 @@ from kamma_jax.trainer import agent_map
 
 RAMP = (1.0, 2.0, 50)
 """Evaluation commands: linspace(1.0, 2.0, 50) m/s, yaw rate 0."""
-
-
-def run_ramp(cfg: Any) -> tuple[float, float, int]:
-    """SPEC §7's ramp with the config's number of commands (train.eval_commands)."""
-    return (RAMP[0], RAMP[1], cfg.train.eval_commands)
 METRICS = ("tracking_error", "smoothness", "steady_state_error", "rise_time", "env_return")
 STEADY_SECONDS = 3.0
 RISE_FRACTION = 0.05
@@ -39,6 +34,11 @@ RISE_FRACTION = 0.05
 def ramp_commands(ramp: tuple[float, float, int] = RAMP) -> np.ndarray:
     """The evaluation speeds: linspace(low, high, n) of `ramp` (default SPEC §7's 50)."""
     return np.linspace(*ramp)
+
+
+def run_ramp(cfg: Any) -> tuple[float, float, int]:
+    """SPEC §7's ramp with the config's number of commands (train.eval_commands)."""
+    return (RAMP[0], RAMP[1], cfg.train.eval_commands)
 
 
 def rollout(env: Any, policy: Callable[[jax.Array], jax.Array], commands: jax.Array,

@@ -52,7 +52,8 @@ def bad_yaml(tmp_path: Path) -> str:
 @pytest.mark.parametrize("argv, message", [
     (["--num-envs", "0"], "train.num_envs must be a positive number, got 0"),
     (["--config", "{tmp}/missing.yaml"], "config file {tmp}/missing.yaml does not exist"),
-    # (one line of at most a terminal's width: a long temporary path cuts off the YAML position)
+    # (errors.one_line caps a message at 160 characters: a long temporary path cuts off the
+    # YAML position)
     (["--config", "{bad_yaml}"], "config file {bad_yaml} is not valid YAML: expected ',' or ']'"),
     (["--set", "agent.hidden=[64, 64"], "--set 'agent.hidden=[64, 64': the value is not valid "
      "YAML (expected ',' or ']', but got '<stream end>' at line 1, column 8)"),

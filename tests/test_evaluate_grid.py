@@ -8,21 +8,11 @@ import shutil
 import warnings
 from pathlib import Path
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from kamma_jax import config as C
 from kamma_jax.envs import Episode
-from kamma_jax.evaluate import (
-    _nan_summary,
-    convergence,
-    episode_metrics,
-    evaluate_run,
-    ramp_commands,
-    reference_rows,
-    rollout,
-)
+from kamma_jax.evaluate import _nan_summary, convergence, episode_metrics, evaluate_run, reference_rows
 from kamma_jax.packs import make_env, nominal_env
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -87,12 +77,8 @@ def test_a_dr_run_is_measured_on_the_nominal_robot(env):
         "enabled": True, "mass_scale": [2.0, 2.0], "friction_scale": [1, 1], "damping_scale": [1, 1],
         "inertia_scale": [1, 1], "torque_gain": [1, 1], "noise_v": [0, 0], "noise_omega": [0, 0],
         "latency_prob": 0.0}})
-    cmds = jnp.asarray(ramp_commands((1.0, 2.0, 5)), jnp.float32)
-
-    def te(e):  # the Controller's tracking error over the first second
-        ep = jax.jit(lambda c: rollout(e, e.expert_action, c, 10))(cmds)
-        return episode_metrics(ep, cmds, e.dt)["tracking_error"]
-
+    te = lambda e: np.asarray(  # noqa: E731
+        reference_rows(e, 10, (1.0, 2.0, 5))["controller"]["tracking_error"])
     nominal, heavy = te(nominal_env(cfg)), te(make_env(cfg))
     np.testing.assert_allclose(nominal, te(env), rtol=1e-6)
     # The Controller saturates over the first second: twice the mass, a slower run-up (+0.016).

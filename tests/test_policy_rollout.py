@@ -12,7 +12,7 @@ import pytest
 from kamma_jax import grid, policy, rollout
 from kamma_jax.envs import torques_to_action
 from kamma_jax.errors import UserError, run_command
-from kamma_jax.evaluate import agent_rows
+from kamma_jax.evaluate import agent_rows, run_ramp
 
 
 @pytest.fixture(scope="module")
@@ -36,8 +36,8 @@ def test_loaded_policies_reproduce_eval_json(run_dir, policies):
     ev = json.loads((run_dir / "eval.json").read_text())
     pis = [policies[label] for label in ev["labels"]]
     params = jax.tree.map(lambda *xs: jnp.stack(xs), *[pi.params for pi in pis])
-    ramp = (1.0, 2.0, len(ev["commands"]))  # the tiny grid evaluates 5 ramp commands
-    rows = agent_rows(pis[0].env, pis[0].apply, params, pis[0].cfg.robot.episode_steps, ramp)
+    rows = agent_rows(pis[0].env, pis[0].apply, params, pis[0].cfg.robot.episode_steps,
+                      run_ramp(pis[0].cfg))
     for key in ("tracking_error", "smoothness"):
         np.testing.assert_allclose(rows[key], ev[key], rtol=1e-6, err_msg=key)
 
