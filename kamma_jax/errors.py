@@ -27,12 +27,12 @@ class UserError(Exception):
     """A problem the user can fix; the message names the bad value and what to do."""
 
 
-def one_line(err: BaseException, limit: int = 160) -> str:
+def one_line(err: BaseException, limit: int | None = 160) -> str:
     """The first line of an exception's message, at most `limit` characters (library errors
-    often span many lines)."""
+    often span many lines); `limit=None` keeps the whole line."""
     text = str(err).strip()
     line = text.splitlines()[0] if text else type(err).__name__
-    return line if len(line) <= limit else line[:limit - 1] + "…"
+    return line if limit is None or len(line) <= limit else line[:limit - 1] + "…"
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -45,11 +45,12 @@ class ArgumentParser(argparse.ArgumentParser):
 @contextlib.contextmanager
 def reading_input() -> Iterator[None]:
     """Validation errors of configs, grids and flags (ValueError, FileNotFoundError) inside the
-    block become UserErrors; use it only around code that reads user input."""
+    block become UserErrors; use it only around code that reads user input. Their first line is
+    kept whole: it names the user's file (whatever the path's length) and what is wrong with it."""
     try:
         yield
     except (ValueError, FileNotFoundError) as err:
-        raise UserError(one_line(err)) from None
+        raise UserError(one_line(err, limit=None)) from None
 
 
 def run_command(main: Callable[[], int]) -> int:

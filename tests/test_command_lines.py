@@ -52,9 +52,8 @@ def bad_yaml(tmp_path: Path) -> str:
 @pytest.mark.parametrize("argv, message", [
     (["--num-envs", "0"], "train.num_envs must be a positive number, got 0"),
     (["--config", "{tmp}/missing.yaml"], "config file {tmp}/missing.yaml does not exist"),
-    # (errors.one_line caps a message at 160 characters: a long temporary path cuts off the
-    # YAML position)
-    (["--config", "{bad_yaml}"], "config file {bad_yaml} is not valid YAML: expected ',' or ']'"),
+    (["--config", "{bad_yaml}"], "config file {bad_yaml} is not valid YAML: expected ',' or ']', "
+     "but got ':' at line 3, column 8"),
     (["--set", "agent.hidden=[64, 64"], "--set 'agent.hidden=[64, 64': the value is not valid "
      "YAML (expected ',' or ']', but got '<stream end>' at line 1, column 8)"),
     (["--set", "agent.taux=1"], "unknown config key 'agent.taux'; allowed: "),
@@ -111,7 +110,8 @@ def test_evaluate_process_prints_one_line_and_no_warp_notice(not_a_run):
 
 @pytest.mark.parametrize("argv, message", [
     (["nope", "--out", "{tmp}/o"], "grid 'nope': no file "),
-    (["{bad_yaml}", "--out", "{tmp}/o"], "grid {bad_yaml} is not valid YAML: expected ',' or ']'"),
+    (["{bad_yaml}", "--out", "{tmp}/o"],
+     "grid {bad_yaml} is not valid YAML: expected ',' or ']', but got ':' at line 3, column 8"),
     (["tiny", "--out", "{tmp}/o", "--variants", "sac"],
      "--variants: unknown ['sac']; the grid has kamma, kamma-il"),
     (["tiny", "--out", "{tmp}/o", "--seeds", "0"], "--seeds must be positive, got 0"),
