@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import atexit
 import dataclasses
+import fcntl
 import os
 import shutil
 import subprocess
@@ -100,9 +101,17 @@ def tiny_mixed_run(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def tiny_grid(tmp_path_factory) -> Path:
-    """The tiny grid (kamma + kamma-il, one seed, evaluated) run through its command line."""
-    out = tmp_path_factory.mktemp("grid")
-    res = subprocess.run([sys.executable, "-m", "kamma_jax.grid", "tiny", "--out", str(out),
-                          "--no-progress"], cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert res.returncode == 0, res.stderr
+    """The tiny grid (kamma + kamma-il, one seed, evaluated) run through its command line, once
+    per session: pytest-xdist's workers share one copy (the first builds it under a file lock,
+    the others wait for it), so tests must copy it before changing it."""
+    base = tmp_path_factory.getbasetemp()
+    shared = base.parent if "PYTEST_XDIST_WORKER" in os.environ else base
+    out = shared / "tiny-grid"
+    with open(shared / "tiny-grid.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (out / "results.json").is_file():
+            res = subprocess.run([sys.executable, "-m", "kamma_jax.grid", "tiny", "--out", str(out),
+                                  "--no-progress"], cwd=ROOT, capture_output=True, text=True,
+                                 timeout=600)
+            assert res.returncode == 0, res.stderr
     return out
