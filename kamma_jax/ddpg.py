@@ -184,10 +184,12 @@ class DDPG:
         return loss
 
     def update(self, agent: AgentState, batch: Transition, key: jax.Array, hp: CoreParams,
-               steps: jax.Array | None = None, actor: bool = True
-               ) -> tuple[AgentState, dict[str, jax.Array]]:
+               steps: jax.Array | None = None, actor: bool = True,
+               successor: jax.Array | None = None) -> tuple[AgentState, dict[str, jax.Array]]:
         """One critic step; every `policy_delay`-th call also one actor step (on the updated
-        critic) and a soft target update. `steps`: rewards summed per item of an n-step batch.
+        critic) and a soft target update. `steps`: rewards summed per item of an n-step batch;
+        `successor`: its one-step next observations (default `batch.next_obs`), which the CAPS
+        temporal term compares with, not the n-step successor the target bootstraps from.
         `actor=False` leaves the actor step out of the program: for calls the caller knows are
         not due for any agent (`kamma_jax.trainer.actor_period`); its actor loss is NaN."""
         obs = normalization.apply(agent.obs_norm, batch.obs)
@@ -202,7 +204,9 @@ class DDPG:
                             updates=agent.updates + 1)
         a_loss = jnp.float32(jnp.nan)
         if actor:
-            new, a_loss = self._actor_step(new, obs, next_obs, jax.random.fold_in(key, 1), hp,
+            after = next_obs if successor is None else normalization.apply(agent.obs_norm,
+                                                                            successor)
+            new, a_loss = self._actor_step(new, obs, after, jax.random.fold_in(key, 1), hp,
                                            agent.updates % hp.policy_delay == 0, factor)
         return new, {"critic_loss": c_loss / hp.reward_scale**2, "actor_loss": a_loss,
                      "q_mean": q_mean / hp.reward_scale}

@@ -63,11 +63,12 @@ def sample(replay: Replay, key: jax.Array, batch_size: int) -> Transition:
 
 
 def sample_n(replay: Replay, key: jax.Array, batch_size: int, n: int, stride: int,
-             gamma: jax.Array) -> tuple[Transition, jax.Array]:
+             gamma: jax.Array) -> tuple[Transition, jax.Array, jax.Array]:
     """Uniform sample of n-step transitions: reward the discounted sum of up to n stored rewards
     of one env (`stride` slots apart), cut after the first step that ends its episode; next_obs,
     terminal and truncated those of the last step summed. Also returns that step count, so the
-    target bootstraps with gamma ** steps. Only starts whose n - 1 successors are stored are
+    target bootstraps with gamma ** steps, and the start's one-step next_obs (the successor of
+    the actor's temporal smoothness term). Only starts whose n - 1 successors are stored are
     drawn (needs more than (n - 1) x stride items)."""
     lag = (n - 1) * stride
     start = replay.count - replay.size + jax.random.randint(
@@ -82,4 +83,4 @@ def sample_n(replay: Replay, key: jax.Array, batch_size: int, n: int, stride: in
     rows = jnp.arange(batch_size)
     out = Transition(seq.obs[:, 0], seq.action[:, 0], ret, seq.next_obs[rows, last],
                      seq.terminal[rows, last], seq.truncated[rows, last])
-    return out, last + 1
+    return out, last + 1, seq.next_obs[:, 0]

@@ -295,9 +295,10 @@ class Trainer:
             if self.n_step == 1:
                 return self.ddpg.update(agent, replay.sample(buffer, k_batch, self.batch_size),
                                         k_target, spec.core, actor=actor)
-            batch, steps = replay.sample_n(buffer, k_batch, self.batch_size, self.n_step,
-                                           self.num_envs, spec.core.gamma)
-            return self.ddpg.update(agent, batch, k_target, spec.core, steps, actor=actor)
+            batch, steps, successor = replay.sample_n(buffer, k_batch, self.batch_size,
+                                                      self.n_step, self.num_envs, spec.core.gamma)
+            return self.ddpg.update(agent, batch, k_target, spec.core, steps, actor=actor,
+                                    successor=successor)
 
         def group(agent, ks):
             """`actor_period` updates; only the first can be due an actor step (see __init__)."""

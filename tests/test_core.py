@@ -149,6 +149,20 @@ def test_caps_terms_add_their_weights_times_the_mean_squared_change_of_the_polic
         pytest.approx(float(plain), rel=1e-6))
 
 
+def test_caps_temporal_term_compares_with_the_one_step_successor_of_an_n_step_batch():
+    """An n-step batch's next_obs is n steps on; `successor` (the start's own next state) is what
+    the temporal term compares with. A successor equal to the state leaves no temporal term: the
+    actor loss is the one of a config without it, while the n-step next_obs would add one."""
+    cfg, ddpg, agent = _agent(smooth_temporal=5.0, core="ddpg")
+    hp = CoreParams.from_config(cfg, jnp.ones(4), BONUS)
+    b, key = _batch(), jax.random.PRNGKey(5)
+    loss = lambda h, **kw: float(ddpg.update(agent, b, key, h, jnp.full(32, 3), **kw)[1][  # noqa: E731
+        "actor_loss"])
+    off = loss(hp.replace(smooth_temporal=jnp.float32(0)), successor=b.obs)
+    assert loss(hp, successor=b.obs) == pytest.approx(off, rel=1e-6)
+    assert loss(hp) > off + 1e-3
+
+
 def test_caps_temporal_term_pulls_the_policy_of_successive_states_together():
     """With the critic's pull taken out (a zero critic), actor steps on the temporal term alone
     shrink the change of mu from each state to its successor."""

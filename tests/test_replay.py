@@ -73,9 +73,10 @@ def _episodes(n_iter, ends, capacity):
 
 def _n_step_by_start(buf):
     sample = jax.jit(replay.sample_n, static_argnums=(2, 3, 4))
-    batch, steps = sample(buf, jax.random.PRNGKey(0), 400, 3, 2, jnp.float32(0.5))
+    batch, steps, successor = sample(buf, jax.random.PRNGKey(0), 400, 3, 2, jnp.float32(0.5))
     out = {}
     for i, j in enumerate(np.asarray(batch.obs[:, 0]).astype(int)):
+        assert float(successor[i, 0]) == 100 + j  # the start's own next_obs, for CAPS
         out[j] = (float(batch.reward[i]), float(batch.next_obs[i, 0]), float(batch.terminal[i]),
                   float(batch.truncated[i]), int(steps[i]))
     return out
