@@ -76,17 +76,19 @@ def test_actor_period_divides_every_packed_agents_delay():
     assert actor_period([td3(2), C.AgentConfig(core="ddpg", policy_delay=2)]) == 1
 
 
-def test_actor_steps_left_out_where_not_due_change_nothing(tiny_cfg, three_seeds):
+def test_actor_steps_left_out_where_not_due_change_nothing(tiny_trainer, tiny_cfg, three_seeds):
     """TD3 with delay 2: compiling the actor step only into every second update gives the agent
-    that computing it at every update and discarding it gives (the chunk of `three_seeds`)."""
+    that computing it at every update and discarding it gives. One chunk (20 updates, 10 actor
+    steps): the two programs are compiled apart, so they agree to float rounding, which later
+    chunks amplify through the physics (1e-4 after four, in a CI run); an actor step at the wrong
+    update moves each actor weight by an Adam step, about actor_lr = 3e-4, 300x the tolerance."""
     trainer = Trainer(make_env(tiny_cfg), tiny_cfg, actor_period=2)
     assert trainer.actor_period == 2
     specs = three_seeds[0]
-    state = trainer.init(specs)
-    for _ in range(4):
-        state, m = trainer.run_chunk(state, specs, 25)
+    state, m = trainer.run_chunk(trainer.init(specs), specs, 25)
+    reference, _ = tiny_trainer.run_chunk(tiny_trainer.init(specs), specs, 25)
     assert np.all(np.isfinite(np.asarray(m["actor_loss"])))
-    for a, b in zip(leaves(state.agent), leaves(three_seeds[1].agent), strict=True):
+    for a, b in zip(leaves(state.agent), leaves(reference.agent), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
 
 
