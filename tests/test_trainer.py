@@ -80,8 +80,9 @@ def test_actor_steps_left_out_where_not_due_change_nothing(tiny_trainer, tiny_cf
     """TD3 with delay 2: compiling the actor step only into every second update gives the agent
     that computing it at every update and discarding it gives. One chunk (20 updates, 10 actor
     steps): the two programs are compiled apart, so they agree to float rounding, which later
-    chunks amplify through the physics (1e-4 after four, in a CI run); an actor step at the wrong
-    update moves each actor weight by an Adam step, about actor_lr = 3e-4, hundreds of times the tolerance."""
+    chunks amplify through the physics (1e-4 after four, in a CI run); an actor step at the
+    wrong update moves each actor weight by an Adam step, about actor_lr = 3e-4: hundreds of
+    times the tolerance."""
     trainer = Trainer(make_env(tiny_cfg), tiny_cfg, actor_period=2)
     assert trainer.actor_period == 2
     specs = three_seeds[0]
