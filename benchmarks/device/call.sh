@@ -15,7 +15,8 @@ if [ ! -f /tmp/res/queue.log ]; then
   setsid nohup bash /tmp/repo/benchmarks/device/job.sh > /tmp/res/job.out 2>&1 < /dev/null &
 fi
 while [ $(( $(date +%s) - T0 )) -lt $W ] && ! grep -q "queue done" /tmp/res/queue.log; do sleep 5; done
-cat /tmp/res/queue.log; tail -n 5 /tmp/res/*.log; wc -l /tmp/res/*/runs/*/metrics.csv 2>/dev/null; nvidia-smi --query-gpu=memory.used,utilization.gpu --format=csv
+cat /tmp/res/queue.log; tail -n 5 /tmp/res/*.log
+for m in /tmp/res/*/runs/*/metrics.csv; do [ -f "$m" ] && echo "$m: last chunk $(tail -n 1 "$m" | cut -d, -f1) (one row per chunk and agent)"; done; nvidia-smi --query-gpu=memory.used,utilization.gpu --format=csv
 cd /tmp/res && tar czf $OUT/res.tgz --exclude=checkpoints --exclude=policy --exclude=tb . 2>/dev/null
 ls */runs/*/policy.json > /dev/null 2>&1 && tar czf - */runs/*/policy */runs/*/policy.json | split -b 15m - $OUT/policy.tgz.
 ls -la $OUT
