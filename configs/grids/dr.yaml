@@ -1,7 +1,10 @@
 # Issue 12: the project default KAMMA-GV with and without domain randomisation, 5 seeds each, and
 # KAMMA 4D under DR (the default's KAMMA 4D beats the Controller's median on the nominal robot:
 # results/gpu-anneal; its non-DR twin is that run's `kamma` row, seeds 20-24);
-# evaluate both on the shift suite afterwards (python -m kamma_jax.evaluate RUN --suite robustness).
+# KAMMA 4D with only DR's observation noise (every physics range at 1, no latency) separates what
+# the noise does (the non-DR policies fail under it) from what the physics ranges cost on the
+# nominal robot (KAMMA 4D under full DR: 0.038 m/s at the median, results/gpu-dr4d);
+# evaluate each on the shift suite afterwards (python -m kamma_jax.evaluate RUN --suite robustness).
 name: dr
 seeds: 5
 seed: 20
@@ -12,5 +15,14 @@ variants:
   kamma-gv: configs/kamma-gv.yaml
   kamma-gv-dr: configs/dr/kamma-gv.yaml
   kamma-dr: configs/dr/kamma.yaml
+  kamma-noise-dr:
+    config: configs/dr/kamma.yaml
+    set:
+      - "randomization.mass_scale=[1, 1]"
+      - "randomization.friction_scale=[1, 1]"
+      - "randomization.damping_scale=[1, 1]"
+      - "randomization.inertia_scale=[1, 1]"
+      - "randomization.torque_gain=[1, 1]"
+      - randomization.latency_prob=0
 tables:
-  dr: [kamma-gv, kamma-gv-dr, kamma-dr, controller]
+  dr: [kamma-gv, kamma-gv-dr, kamma-dr, kamma-noise-dr, controller]
