@@ -232,6 +232,30 @@ def handover_md(results: dict[str, Any], tables: dict[str, list[str]]) -> str:
     return "\n".join(lines + [""])
 
 
+def critic_md(results: dict[str, Any], tables: dict[str, list[str]]) -> str:
+    """Per variant, the critics' mean Q over training against the largest return a policy can
+    earn, bonus / (1 − γ) (every other reward term is a penalty): a critic above it diverged."""
+    lines = ["## Critic Q", "", "Mean Q of the sampled batch (reward units), per seed: its value "
+             "at the last update and its lowest and highest over training; 'above bound': seeds "
+             "whose Q ever exceeded the largest possible return bonus / (1 − γ).", "",
+             "| Method | Final Q, median seed | Final Q, min … max | Q over training, min … max | "
+             "Bound | Above bound |", "|---|---|---|---|---|---|"]
+    for names in tables.values():
+        for n in names:
+            r = results["variants"].get(n, {})
+            rng = [x for x in r.get("q_mean_range", []) if x is not None]
+            final = [x for x in r.get("q_mean_final", []) if x is not None]
+            if n == CONTROLLER or not rng:
+                continue
+            cfg = r["config"]
+            bound = cfg["task"]["bonus"] / (1 - cfg["agent"]["gamma"])
+            above = sum(hi > bound for _, hi in rng)
+            lines.append(f"| {n} | {np.median(final):.4g} | {min(final):.4g} … {max(final):.4g} | "
+                         f"{min(lo for lo, _ in rng):.4g} … {max(hi for _, hi in rng):.4g} | "
+                         f"{bound:.4g} | {above}/{len(rng)} |")
+    return "\n".join(lines + [""])
+
+
 def device_summary() -> dict[str, Any]:
     """This process's first device and its peak memory so far (None where the backend keeps no
     statistics); other processes' devices cannot be asked."""
@@ -303,6 +327,8 @@ def tables_md(results: dict[str, Any], tables: dict[str, list[str]], reps: int =
         lines.append("")
     if any(HANDOVER_KEYS[0] in r for r in results["variants"].values()):
         lines.append(handover_md(results, tables))
+    if any(r.get("q_mean_range") for r in results["variants"].values()):
+        lines.append(critic_md(results, tables))
     return "\n".join(lines)
 
 

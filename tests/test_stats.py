@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kamma_jax import stats
+from kamma_jax import grid, stats
 from kamma_jax.grid import tables_md
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -152,6 +152,15 @@ def test_thesis_tables_without_rliable(thesis, monkeypatch):
     md = tables_md(thesis, thesis_tables())
     assert "rliable is not installed" in md
     assert cells(md, "kamma")[2] == "0.625" and cells(md, "ka-ddpg-2d")[4] == "3/3"
+
+
+def test_critic_table_flags_q_above_the_largest_return():
+    # γ 0.99, bonus 0.2: no return exceeds 0.2 / 0.01 = 20; the second seed's critic reached 30.
+    cfg = {"agent": {"gamma": 0.99}, "task": {"bonus": 0.2}}
+    results = {"variants": {"kamma": {"config": cfg, "q_mean_range": [[-150.0, -10.0], [-5.0, 30.0]],
+                                      "q_mean_final": [-140.0, 25.0]}}}
+    md = grid.critic_md(results, {"t": ["kamma", "controller"]})
+    assert cells(md, "kamma") == ["kamma", "-57.5", "-140 … 25", "-150 … 30", "20", "1/2"]
 
 
 def test_cli_writes_tables_and_orderings(tmp_path, monkeypatch):
