@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any, NamedTuple
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -13,16 +15,26 @@ from kamma_jax.trainer import AgentSpec, Trainer, actor_period, stack_specs
 from tests.conftest import with_algo
 
 
+class ThreeSeeds(NamedTuple):
+    """Three seeds trained for four chunks of 25 iterations in one program."""
+    specs: AgentSpec
+    state: Any
+    summaries: list[dict[str, np.ndarray]]
+    cache_sizes: list[int]
+    first_chunk: Any  # the agents after the first chunk, copied to the host (the chunk donates)
+
+
 @pytest.fixture(scope="module")
-def three_seeds(tiny_trainer, tiny_cfg):
+def three_seeds(tiny_trainer, tiny_cfg) -> ThreeSeeds:
     specs = stack_specs([AgentSpec.from_config(tiny_cfg, s) for s in (1, 2, 3)])
     state = tiny_trainer.init(specs)
-    summaries, cache_sizes = [], [tiny_trainer.run_chunk._cache_size()]
+    summaries, cache_sizes, first = [], [tiny_trainer.run_chunk._cache_size()], None
     for _ in range(4):
         state, m = tiny_trainer.run_chunk(state, specs, 25)
+        first = jax.device_get(state.agent) if first is None else first
         summaries.append(jax.device_get(m))
         cache_sizes.append(tiny_trainer.run_chunk._cache_size())
-    return specs, state, summaries, cache_sizes
+    return ThreeSeeds(specs, state, summaries, cache_sizes, first)
 
 
 def leaves(tree):
@@ -30,7 +42,7 @@ def leaves(tree):
 
 
 def test_three_seeds_are_three_different_agents(three_seeds):
-    _, state, _, _ = three_seeds
+    state = three_seeds.state
     kernel = np.asarray(jax.tree.leaves(state.agent.actor)[0])
     assert kernel.shape[0] == 3
     assert not np.allclose(kernel[0], kernel[1]) and not np.allclose(kernel[1], kernel[2])
@@ -40,13 +52,13 @@ def test_three_seeds_are_three_different_agents(three_seeds):
 def test_no_retrace_after_the_first_chunk(three_seeds):
     # The first chunk compiles (one new cache entry, unless another test compiled this shape
     # already); the next three reuse it.
-    sizes = three_seeds[3]
+    sizes = three_seeds.cache_sizes
     assert sizes[1] - sizes[0] <= 1 and sizes[1] >= 1
     assert sizes[2:] == [sizes[1]] * 3
 
 
 def test_counters_and_updates(three_seeds, tiny_cfg):
-    _, state, summaries, _ = three_seeds
+    state, summaries = three_seeds.state, three_seeds.summaries
     # 4 chunks x 25 iterations x 4 envs = 400 env steps per agent: each env ends one episode.
     np.testing.assert_array_equal(np.asarray(state.env_steps), [400] * 3)
     np.testing.assert_array_equal(np.asarray(state.episodes), [4] * 3)
@@ -64,7 +76,7 @@ def test_same_seed_gives_identical_results(tiny_trainer, tiny_cfg, three_seeds):
     state = tiny_trainer.init(specs)
     for _ in range(4):
         state, _ = tiny_trainer.run_chunk(state, specs, 25)
-    for a, b in zip(leaves(state.agent), leaves(three_seeds[1].agent), strict=True):
+    for a, b in zip(leaves(state.agent), leaves(three_seeds.state.agent), strict=True):
         np.testing.assert_array_equal(a, b)
 
 
@@ -85,11 +97,10 @@ def test_actor_steps_left_out_where_not_due_change_nothing(tiny_trainer, tiny_cf
     times the tolerance."""
     trainer = Trainer(make_env(tiny_cfg), tiny_cfg, actor_period=2)
     assert trainer.actor_period == 2
-    specs = three_seeds[0]
+    specs = three_seeds.specs
     state, m = trainer.run_chunk(trainer.init(specs), specs, 25)
-    reference, _ = tiny_trainer.run_chunk(tiny_trainer.init(specs), specs, 25)
     assert np.all(np.isfinite(np.asarray(m["actor_loss"])))
-    for a, b in zip(leaves(state.agent), leaves(reference.agent), strict=True):
+    for a, b in zip(leaves(state.agent), leaves(three_seeds.first_chunk), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
 
 
