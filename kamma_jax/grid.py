@@ -248,7 +248,8 @@ def critic_md(results: dict[str, Any], tables: dict[str, list[str]]) -> str:
             if n == CONTROLLER or not rng:
                 continue
             cfg = r["config"]
-            bound = cfg["task"]["bonus"] / (1 - cfg["agent"]["gamma"])
+            gamma = cfg["agent"]["gamma"]
+            bound = cfg["task"]["bonus"] / (1 - gamma) if gamma < 1 else np.inf  # γ 1: unbounded
             above = sum(hi > bound for _, hi in rng)
             lines.append(f"| {n} | {np.median(final):.4g} | {min(final):.4g} … {max(final):.4g} | "
                          f"{min(lo for lo, _ in rng):.4g} … {max(hi for _, hi in rng):.4g} | "

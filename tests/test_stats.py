@@ -161,6 +161,9 @@ def test_critic_table_flags_q_above_the_largest_return():
                                       "q_mean_final": [-140.0, 25.0]}}}
     md = grid.critic_md(results, {"t": ["kamma", "controller"]})
     assert cells(md, "kamma") == ["kamma", "-57.5", "-140 … 25", "-150 … 30", "20", "1/2"]
+    # γ = 1 (allowed: an undiscounted task) leaves the return unbounded: no seed is flagged.
+    cfg["agent"]["gamma"] = 1.0
+    assert cells(grid.critic_md(results, {"t": ["kamma"]}), "kamma")[4:] == ["inf", "0/2"]
 
 
 def test_cli_writes_tables_and_orderings(tmp_path, monkeypatch):
