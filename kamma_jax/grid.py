@@ -12,6 +12,7 @@ import json
 import shlex
 import sys
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -211,6 +212,15 @@ def first_episode(hist: dict[str, np.ndarray], key: str) -> int | None:
     return int(values[-1])
 
 
+def learner_rows(results: dict[str, Any],
+                 tables: dict[str, list[str]]) -> Iterator[tuple[str, dict[str, Any]]]:
+    """Each learning variant the tables name, once and in table order (a grid's tables share
+    rows such as its baseline), with its results; the Controller has no training to report."""
+    for n in dict.fromkeys(n for names in tables.values() for n in names):
+        if n != CONTROLLER and n in results["variants"]:
+            yield n, results["variants"][n]
+
+
 def handover_md(results: dict[str, Any], tables: dict[str, list[str]]) -> str:
     """Per table, how many seeds handed the expert over and reached the full curriculum, and
     at which training episode (median over the seeds that did)."""
@@ -219,16 +229,14 @@ def handover_md(results: dict[str, Any], tables: dict[str, list[str]]) -> str:
              "which they did (— none did).", "",
              "| Method | Handed over | Episode (median) | Full curriculum | Episode (median) |",
              "|---|---|---|---|---|"]
-    for names in tables.values():
-        for n in names:
-            r = results["variants"].get(n, {})
-            if n == CONTROLLER or HANDOVER_KEYS[0] not in r:
-                continue
-            cells = []
-            for k in HANDOVER_KEYS:
-                eps = [e for e in r[k] if e is not None]
-                cells += [f"{len(eps)}/{len(r[k])}", f"{np.median(eps):.0f}" if eps else "—"]
-            lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    for n, r in learner_rows(results, tables):
+        if HANDOVER_KEYS[0] not in r:
+            continue
+        cells = []
+        for k in HANDOVER_KEYS:
+            eps = [e for e in r[k] if e is not None]
+            cells += [f"{len(eps)}/{len(r[k])}", f"{np.median(eps):.0f}" if eps else "—"]
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
     return "\n".join(lines + [""])
 
 
@@ -240,20 +248,17 @@ def critic_md(results: dict[str, Any], tables: dict[str, list[str]]) -> str:
              "whose Q ever exceeded the largest possible return bonus / (1 − γ).", "",
              "| Method | Final Q, median seed | Final Q, min … max | Q over training, min … max | "
              "Bound | Above bound |", "|---|---|---|---|---|---|"]
-    for names in tables.values():
-        for n in names:
-            r = results["variants"].get(n, {})
-            rng = [x for x in r.get("q_mean_range", []) if x is not None]
-            final = [x for x in r.get("q_mean_final", []) if x is not None]
-            if n == CONTROLLER or not rng:
-                continue
-            cfg = r["config"]
-            gamma = cfg["agent"]["gamma"]
-            bound = cfg["task"]["bonus"] / (1 - gamma) if gamma < 1 else np.inf  # γ 1: unbounded
-            above = sum(hi > bound for _, hi in rng)
-            lines.append(f"| {n} | {np.median(final):.4g} | {min(final):.4g} … {max(final):.4g} | "
-                         f"{min(lo for lo, _ in rng):.4g} … {max(hi for _, hi in rng):.4g} | "
-                         f"{bound:.4g} | {above}/{len(rng)} |")
+    for n, r in learner_rows(results, tables):
+        rng = [x for x in r.get("q_mean_range", []) if x is not None]
+        final = [x for x in r.get("q_mean_final", []) if x is not None]
+        if not rng:
+            continue
+        gamma = r["config"]["agent"]["gamma"]
+        bound = r["config"]["task"]["bonus"] / (1 - gamma) if gamma < 1 else np.inf  # γ 1: unbounded
+        above = sum(hi > bound for _, hi in rng)
+        lines.append(f"| {n} | {np.median(final):.4g} | {min(final):.4g} … {max(final):.4g} | "
+                     f"{min(lo for lo, _ in rng):.4g} … {max(hi for _, hi in rng):.4g} | "
+                     f"{bound:.4g} | {above}/{len(rng)} |")
     return "\n".join(lines + [""])
 
 

@@ -159,8 +159,10 @@ def test_critic_table_flags_q_above_the_largest_return():
     cfg = {"agent": {"gamma": 0.99}, "task": {"bonus": 0.2}}
     results = {"variants": {"kamma": {"config": cfg, "q_mean_range": [[-150.0, -10.0], [-5.0, 30.0]],
                                       "q_mean_final": [-140.0, 25.0]}}}
-    md = grid.critic_md(results, {"t": ["kamma", "controller"]})
+    md = grid.critic_md(results, {"t": ["kamma", "controller"], "u": ["kamma"]})
     assert cells(md, "kamma") == ["kamma", "-57.5", "-140 … 25", "-150 … 30", "20", "1/2"]
+    # A variant in two tables (a grid's shared baseline) gets one row.
+    assert sum(line.startswith("| kamma |") for line in md.splitlines()) == 1
     # γ = 1 (allowed: an undiscounted task) leaves the return unbounded: no seed is flagged.
     cfg["agent"]["gamma"] = 1.0
     assert cells(grid.critic_md(results, {"t": ["kamma"]}), "kamma")[4:] == ["inf", "0/2"]
