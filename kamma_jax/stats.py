@@ -222,8 +222,17 @@ def orderings_md(results: dict[str, Any], claims: tuple[Claim, ...] = THESIS_CLA
                  reps: int = REPS) -> str:
     """The claims judged on a grid's results, with every rule written out."""
     ctrl = results["controller"]["tracking_error"]
+    title = f"# Thesis orderings on the {results['grid']} grid: {seeds_line(results)}"
+    held = results["variants"]
+    judged = [c for c in claims if c.a in held and c.b in held]
+    if not judged:
+        return "\n".join([
+            title, "",
+            f"No ordering applies: each compares two variants, and this grid holds only "
+            f"{', '.join(held)}. The orderings: "
+            + "; ".join(f"{c.name} ({c.a} against {c.b})" for c in claims) + ".", ""])
     lines = [
-        f"# Thesis orderings on the {results['grid']} grid: {seeds_line(results)}",
+        title,
         "",
         "From results.json beside this file (`python -m kamma_jax.stats DIR`); which code and "
         "device produced it is recorded with the run.",
@@ -241,9 +250,7 @@ def orderings_md(results: dict[str, Any], claims: tuple[Claim, ...] = THESIS_CLA
         "| collapsed A, B | verdict |",
         "|" + "---|" * 10,
     ]
-    for c in claims:
-        if c.a not in results["variants"] or c.b not in results["variants"]:
-            continue
+    for c in judged:
         j = judge(results, c, reps)
         n_col = [int(collapsed(seed_means(results["variants"][v]["tracking_error"]), ctrl).sum())
                  for v in (c.a, c.b)]

@@ -189,3 +189,12 @@ def test_cli_names_a_folder_without_results(tmp_path, monkeypatch):
     monkeypatch.setattr(sys, "argv", ["stats", str(tmp_path / "none")])
     with pytest.raises(UserError, match="holds no results.json"):
         stats.main()
+
+
+def test_orderings_of_a_grid_no_claim_applies_to_say_so():
+    results = json.loads(THESIS.read_text())
+    results["variants"] = {"kamma": results["variants"]["kamma"]}
+    md = stats.orderings_md(results, reps=100)
+    assert "No ordering applies" in md and "holds only kamma." in md
+    assert "| claim |" not in md
+    assert "2D KA-DDPG beats 1D (ka-ddpg-2d against ka-ddpg-1d)" in md
