@@ -3,6 +3,8 @@
 # ../shared/device-wheels.sh): installs the wheels once, starts benchmarks/device/job.sh once as
 # a background job that outlives the call (setsid), waits up to $1 s, and puts what is finished
 # into $OUT (res.tgz without checkpoints; the grids' policies). $2: job.sh's steps, in order.
+# res.tgz is refreshed every minute of the wait, so a call cut off by the device-time limit
+# still returns the logs and metrics written so far.
 # Call it again within the machine's idle release (30 s) to go on waiting; the job survives
 # while the machine is held.
 # KAMMA_COMMIT stamps the benchmarks' JSON with the commit (the machine's .git copy is stale):
@@ -14,9 +16,14 @@ if [ ! -f /tmp/res/queue.log ]; then
   echo "$(date -u +%FT%TZ) queue started" > /tmp/res/queue.log; echo "${2:-gv 4d cone dr throughput nstep3 diagnosis batch2048}" > /tmp/res/steps
   setsid nohup bash /tmp/repo/benchmarks/device/job.sh > /tmp/res/job.out 2>&1 < /dev/null &
 fi
-while [ $(( $(date +%s) - T0 )) -lt $W ] && ! grep -q "queue done" /tmp/res/queue.log; do sleep 5; done
+snap() { (cd /tmp/res && tar czf $OUT/res.part --exclude=checkpoints --exclude=policy --exclude=tb . 2>/dev/null) \
+  && mv $OUT/res.part $OUT/res.tgz; LAST=$(date +%s); }
+LAST=$T0
+while [ $(( $(date +%s) - T0 )) -lt $W ] && ! grep -q "queue done" /tmp/res/queue.log; do
+  sleep 5; [ $(( $(date +%s) - LAST )) -ge 60 ] && snap
+done
 cat /tmp/res/queue.log; tail -n 5 /tmp/res/*.log
 for m in /tmp/res/*/runs/*/metrics.csv; do [ -f "$m" ] && echo "$m: last chunk $(tail -n 1 "$m" | cut -d, -f1) (one row per chunk and agent)"; done; nvidia-smi --query-gpu=memory.used,utilization.gpu --format=csv
-cd /tmp/res && tar czf $OUT/res.tgz --exclude=checkpoints --exclude=policy --exclude=tb . 2>/dev/null
+snap; cd /tmp/res
 ls */runs/*/policy.json > /dev/null 2>&1 && tar czf - */runs/*/policy */runs/*/policy.json | split -b 15m - $OUT/policy.tgz.
 ls -la $OUT
