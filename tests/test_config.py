@@ -177,7 +177,7 @@ def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
     # small grid's domain-randomised row; the anneal grid's rates and the smooth grid's CAPS
     # weights are traced (one program each).
     shaped = [["default-upd64"], ["default-batch2048"], ["default-nstep3"]]
-    for name, agents, own in (("diagnosis", 21 * 5 + 2 * 10, shaped),
+    for name, agents, own in (("diagnosis", 23 * 5 + 2 * 10, shaped),
                               ("small-cpu", 5 * 5, [["default-gv-dr"]]),
                               ("anneal", 3 * 10, []), ("smooth", 4 * 10, []),
                               ("smooth-q", 2 * 5, [])):

@@ -45,6 +45,10 @@ variants:
   default-no-layernorm: {config: configs/kamma.yaml, set: [agent.critic_layernorm=false]}
   default-no-obs-norm: {config: configs/kamma.yaml, set: [agent.obs_norm=false]}
   default-no-q-bound: {config: configs/kamma.yaml, set: [agent.q_bound=false]}
+  # Exploration noise on the default core: at the small CPU size half the noise (0.05) held
+  # speed worse on every seed (results/small-cpu-upd32-noise0.05), so these test more of it.
+  default-noise0.2: {config: configs/kamma.yaml, set: [agent.noise_std=0.2]}
+  default-noise-per-env: {config: configs/kamma.yaml, set: [agent.noise_std=0.05, agent.noise_std_max=0.4]}
   # Updates per env step (64: the project default), batch size and n-step returns (other
   # array shapes: each its own compiled program).
   default-upd64: {config: configs/kamma.yaml, set: [agent.updates_per_step=64]}
@@ -56,3 +60,4 @@ tables:
   combined: [thesis, robust, robust-noise, default, default-gv, controller]
   ablation: [default, default-ddpg, default-no-layernorm, default-no-obs-norm, default-no-q-bound,
              default-upd64, default-batch2048, default-nstep3, controller]
+  noise: [default, default-noise0.2, default-noise-per-env, controller]
