@@ -221,7 +221,6 @@ def seeds_line(results: dict[str, Any]) -> str:
 def orderings_md(results: dict[str, Any], claims: tuple[Claim, ...] = THESIS_CLAIMS,
                  reps: int = REPS) -> str:
     """The claims judged on a grid's results, with every rule written out."""
-    ctrl = results["controller"]["tracking_error"]
     title = f"# Thesis orderings on the {results['grid']} grid: {seeds_line(results)}"
     held = results["variants"]
     judged = [c for c in claims if c.a in held and c.b in held]
@@ -231,6 +230,7 @@ def orderings_md(results: dict[str, Any], claims: tuple[Claim, ...] = THESIS_CLA
             f"No ordering applies: each compares two variants, and this grid holds only "
             f"{', '.join(held)}. The orderings: "
             + "; ".join(f"{c.name} ({c.a} against {c.b})" for c in claims) + ".", ""])
+    ctrl = results["controller"]["tracking_error"]
     lines = [
         title,
         "",
