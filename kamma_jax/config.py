@@ -79,6 +79,10 @@ class AgentConfig:
                                   default=True)
     obs_norm: bool = _doc("normalise observations by running mean and std (kept in checkpoints "
                           "and in the saved policy)", default=True)
+    fine_inputs: float = _doc(
+        "if > 0, actor and critic also see tanh(fine_inputs x obs / std) of every observation "
+        "(not centred), resolving the near-zero errors that set the steady-state error; 0 = "
+        "normalised observations only (SPEC §5). Fixes the compiled program", default=0.0)
     reward_scale: float = _doc("the critic learns the return of reward_scale x stored reward",
                                default=0.1)
     q_bound: bool = _doc("clip the Bellman target at reward_scale x task.bonus / (1 - gamma), "
@@ -140,7 +144,7 @@ class AgentConfig:
         if not isinstance(self.lr_final, (int, float)) or not 0 <= self.lr_final <= 1:
             raise ValueError(f"agent.lr_final must be a fraction in [0, 1], got {self.lr_final!r}")
         for name in ("actor_preact_penalty", "smooth_temporal", "smooth_spatial", "smooth_sigma",
-                     "noise_std_max", "target_noise", "target_noise_clip"):
+                     "noise_std_max", "target_noise", "target_noise_clip", "fine_inputs"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise ValueError(f"agent.{name} must be a finite number >= 0, got {value!r}")

@@ -114,6 +114,7 @@ class DDPG:
         """`smoothing`: compile the CAPS terms into the actor loss (None: where cfg uses them;
         a pack passes whether any of its agents does)."""
         self.obs_dim, self.action_dim = obs_dim, action_dim
+        self.fine = float(cfg.fine_inputs)
         self.smoothing = cfg.smoothing if smoothing is None else smoothing
         self.actor = Actor(tuple(cfg.hidden), action_dim)
         self.critic = Critic(tuple(cfg.hidden), cfg.critic_heads)
@@ -123,23 +124,27 @@ class DDPG:
     def init(self, key: jax.Array) -> AgentState:
         """Fresh networks; targets start as copies; identity normaliser."""
         ka, kc = jax.random.split(key)
-        obs = jnp.zeros((1, self.obs_dim))
+        obs = jnp.zeros((1, normalization.input_dim(self.obs_dim, self.fine)))
         actor = self.actor.init(ka, obs)
         critic = self.critic.init(kc, obs, jnp.zeros((1, self.action_dim)))
         return AgentState(actor, critic, actor, critic, self.actor_tx.init(actor),
                           self.critic_tx.init(critic), normalization.init(self.obs_dim),
                           jnp.zeros((), jnp.int32))
 
+    def inputs(self, norm: normalization.RunningNorm, obs: jax.Array) -> jax.Array:
+        """The networks' input of raw observations (`normalization.features`)."""
+        return normalization.features(norm, obs, self.fine)
+
     def policy(self, params: PolicyParams, obs: jax.Array) -> jax.Array:
         """Deterministic action mu(s) in [0, 1] (all slots; the trainer masks unused ones)."""
-        z = self.actor.apply(params.actor, normalization.apply(params.obs_norm, obs))
+        z = self.actor.apply(params.actor, self.inputs(params.obs_norm, obs))
         return jax.nn.sigmoid(z)
 
     def q_value(self, agent: AgentState, obs: jax.Array, action: jax.Array,
                 hp: CoreParams) -> jax.Array:
         """The online critic's Q(s, a) of raw observations (normalised here): the min of the two
         heads with td3 (the pessimistic estimate TD3 bootstraps from), head 0 otherwise."""
-        q = self.critic.apply(agent.critic, normalization.apply(agent.obs_norm, obs),
+        q = self.critic.apply(agent.critic, self.inputs(agent.obs_norm, obs),
                               action * hp.action_mask, hp.layernorm)
         return jnp.where(hp.td3 > 0, q.min(-1), q[..., 0])
 
@@ -192,8 +197,8 @@ class DDPG:
         temporal term compares with, not the n-step successor the target bootstraps from.
         `actor=False` leaves the actor step out of the program: for calls the caller knows are
         not due for any agent (`kamma_jax.trainer.actor_period`); its actor loss is NaN."""
-        obs = normalization.apply(agent.obs_norm, batch.obs)
-        next_obs = normalization.apply(agent.obs_norm, batch.next_obs)
+        obs = self.inputs(agent.obs_norm, batch.obs)
+        next_obs = self.inputs(agent.obs_norm, batch.next_obs)
         y = self._target(agent, batch, next_obs, key, hp, steps)
         (c_loss, q_mean), c_grad = jax.value_and_grad(self.critic_loss, has_aux=True)(
             agent.critic, obs, batch, y, hp)
@@ -204,8 +209,7 @@ class DDPG:
                             updates=agent.updates + 1)
         a_loss = jnp.float32(jnp.nan)
         if actor:
-            after = next_obs if successor is None else normalization.apply(agent.obs_norm,
-                                                                            successor)
+            after = next_obs if successor is None else self.inputs(agent.obs_norm, successor)
             new, a_loss = self._actor_step(new, obs, after, jax.random.fold_in(key, 1), hp,
                                            agent.updates % hp.policy_delay == 0, factor)
         return new, {"critic_loss": c_loss / hp.reward_scale**2, "actor_loss": a_loss,

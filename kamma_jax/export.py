@@ -43,6 +43,7 @@ def policy_arrays(pi: policy.Policy) -> dict[str, np.ndarray]:
     mlp = params.actor["params"]["MLP_0"]
     dense = sorted((k for k in mlp if k.startswith("Dense_")), key=lambda k: int(k.split("_")[1]))
     out: dict[str, Any] = {"obs_mean": norm.mean, "obs_std": std,
+                           "fine_inputs": pi.cfg.agent.fine_inputs,
                            "hidden_layers": np.int32(len(dense) - 1)}
     for i, name in enumerate(dense):
         suffix = "out" if i == len(dense) - 1 else str(i)
@@ -70,6 +71,11 @@ def onnx_model(w: dict[str, np.ndarray]) -> Any:
 
     x = node("Sub", ["obs", const("obs_mean", w["obs_mean"])], "centred")
     x = node("Div", [x, const("obs_std", w["obs_std"])], "normalised")
+    if float(w.get("fine_inputs", 0.0)) > 0:
+        f = node("Div", ["obs", "obs_std"], "scaled")
+        f = node("Mul", [f, const("fine_inputs", w["fine_inputs"])], "fine_pre")
+        f = node("Tanh", [f], "fine")
+        x = node("Concat", [x, f], "inputs", axis=-1)
     for i in range(int(w["hidden_layers"])):
         x = node("MatMul", [x, const(f"kernel_{i}", w[f"kernel_{i}"])], f"dense_{i}")
         x = node("Add", [x, const(f"bias_{i}", w[f"bias_{i}"])], f"pre_{i}")

@@ -35,6 +35,26 @@ def update(norm: RunningNorm, batch: jax.Array) -> RunningNorm:
     return RunningNorm(mean, m2 / total, total)
 
 
+def std(norm: RunningNorm) -> jax.Array:
+    """The normalising std, floored at MIN_STD."""
+    return jnp.maximum(jnp.sqrt(norm.var), MIN_STD)
+
+
 def apply(norm: RunningNorm, obs: jax.Array) -> jax.Array:
     """(obs - mean) / std; the identity statistics of `init` leave obs unchanged."""
-    return (obs - norm.mean) / jnp.maximum(jnp.sqrt(norm.var), MIN_STD)
+    return (obs - norm.mean) / std(norm)
+
+
+def features(norm: RunningNorm, obs: jax.Array, fine: float = 0.0) -> jax.Array:
+    """The networks' input: `apply`, and where `fine` > 0 also tanh(fine * obs / std) per
+    observation, not centred, so that |obs| below std / fine (a steady-state speed error of a
+    few cm/s against a std of 0.5 m/s) spans the unit range instead of a tenth of it."""
+    x = apply(norm, obs)
+    if fine <= 0:
+        return x
+    return jnp.concatenate([x, jnp.tanh(fine * obs / std(norm))], -1)
+
+
+def input_dim(obs_dim: int, fine: float = 0.0) -> int:
+    """Width of `features` for `obs_dim` observations."""
+    return obs_dim * (2 if fine > 0 else 1)

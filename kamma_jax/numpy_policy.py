@@ -18,7 +18,11 @@ import numpy as np
 
 def torques(w: dict[str, np.ndarray], obs: np.ndarray) -> np.ndarray:
     """Wheel torques (..., 4) in N·m for observations (..., 6), from the exported arrays `w`."""
-    x = (np.asarray(obs, np.float32) - w["obs_mean"]) / w["obs_std"]
+    obs = np.asarray(obs, np.float32)
+    x = (obs - w["obs_mean"]) / w["obs_std"]
+    fine = float(w.get("fine_inputs", 0.0))  # files exported before the field have none
+    if fine > 0:
+        x = np.concatenate([x, np.tanh(fine * obs / w["obs_std"])], -1)
     for i in range(int(w["hidden_layers"])):
         x = x @ w[f"kernel_{i}"] + w[f"bias_{i}"]
         x = np.where(x > 0, x, np.expm1(np.minimum(x, 0)))  # ELU

@@ -24,7 +24,7 @@ from kamma_jax.rundir import RunDir, Variant, read_variants
 from kamma_jax.trainer import AgentSpec, Trainer, actor_period, stack_specs
 
 STATIC_AGENT_FIELDS = ("hidden", "actor_lr", "critic_lr", "batch_size", "updates_per_step",
-                       "n_step", "learning_starts", "critic_heads")
+                       "n_step", "learning_starts", "critic_heads", "fine_inputs")
 
 
 def single(cfg: C.ExperimentConfig) -> list[Variant]:

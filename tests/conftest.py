@@ -99,6 +99,19 @@ def tiny_mixed_run(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.fixture(scope="module")
+def tiny_fine_run(tmp_path_factory) -> Path:
+    """A finished tiny 4D run whose networks also see the fine inputs (`agent.fine_inputs`)."""
+    from kamma_jax import runner
+    from kamma_jax.rundir import Variant
+
+    cfg = C.from_dict({**TINY, "robot": {"episode_steps": 10}})
+    cfg = dataclasses.replace(cfg, agent=dataclasses.replace(cfg.agent, fine_inputs=10.0))
+    out = tmp_path_factory.mktemp("fine") / "run"
+    runner.train([Variant("fine", cfg, (0,))], out, progress=False)
+    return out
+
+
 @pytest.fixture(scope="session")
 def tiny_grid(tmp_path_factory) -> Path:
     """The tiny grid (kamma + kamma-il, one seed, evaluated) run through its command line, once

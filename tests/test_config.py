@@ -117,7 +117,7 @@ def test_total_iterations_round_to_whole_chunks():
 THESIS_AGENT = {"core": "ddpg", "critic_heads": 1, "hidden": (512, 512, 128), "actor_lr": 3e-4,
                 "critic_lr": 1e-3, "lr_final": 1.0, "batch_size": 512, "noise_std": 0.1,
                 "tau": 0.01, "gamma": 0.999, "critic_layernorm": False, "obs_norm": False,
-                "reward_scale": 1.0, "q_bound": False, "actor_preact_penalty": 0.0}
+                "fine_inputs": 0.0, "reward_scale": 1.0, "q_bound": False, "actor_preact_penalty": 0.0}
 """SPEC §5 / thesis Table 4.2, the thesis preset's agent."""
 
 

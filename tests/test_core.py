@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from kamma_jax import config as C
 from kamma_jax import normalization, replay
 from kamma_jax.config import AgentConfig
 from kamma_jax.ddpg import DDPG, CoreParams
@@ -48,6 +49,18 @@ def test_running_norm_equals_the_statistics_of_all_batches():
     # A constant column is not blown up: its std is floored.
     const = normalization.update(normalization.init(1), jnp.full((10, 1), 0.0))
     assert float(normalization.apply(const, jnp.array([1e-4]))[0]) == pytest.approx(0.1)
+
+
+def test_fine_inputs_resolve_small_errors_around_zero_not_the_mean():
+    # A speed error of mean 0.3 and std 0.5 m/s: 0.01 m/s normalises to (0.01 - 0.3) / 0.5 =
+    # -0.58, and its fine input at gain 10 is tanh(10 * 0.01 / 0.5) = tanh(0.2) = 0.19738.
+    norm = normalization.RunningNorm(jnp.array([0.3]), jnp.array([0.25]), jnp.array(100.0))
+    x = normalization.features(norm, jnp.array([[0.01], [-0.01]]), fine=10.0)
+    np.testing.assert_allclose(x, [[-0.58, 0.19738], [-0.62, -0.19738]], atol=1e-5)
+    assert normalization.input_dim(6, 10.0) == 12 and normalization.input_dim(6) == 6
+    np.testing.assert_allclose(normalization.features(norm, jnp.array([[0.01]])), [[-0.58]], atol=1e-6)
+    with pytest.raises(ValueError, match="agent.fine_inputs"):
+        C.from_dict({"agent": {"fine_inputs": -1.0}})
 
 
 def test_td3_target_takes_the_smaller_target_critic():

@@ -12,12 +12,18 @@ from kamma_jax import export, policy
 from kamma_jax.errors import run_command
 from kamma_jax.numpy_policy import load as load_numpy
 
-LEARNERS = ("d4", "d1")
+LEARNERS = ("d4", "d1", "fine")
 
 
 @pytest.fixture(scope="module")
 def run_dir(tiny_mixed_run) -> Path:
     return tiny_mixed_run
+
+
+@pytest.fixture
+def learner_run(request, agent) -> Path:
+    """The run holding `agent`: the mixed 4D / 1D run, or the one with fine inputs."""
+    return request.getfixturevalue("tiny_fine_run" if agent == "fine" else "tiny_mixed_run")
 
 
 @pytest.fixture(scope="module")
@@ -30,8 +36,8 @@ def observations() -> np.ndarray:
 
 
 @pytest.mark.parametrize("agent", LEARNERS)
-def test_numpy_and_onnx_policies_equal_the_jax_policy(run_dir, tmp_path, observations, agent):
-    label = f"{agent}/seed0"
+def test_numpy_and_onnx_policies_equal_the_jax_policy(learner_run, tmp_path, observations, agent):
+    run_dir, label = learner_run, f"{agent}/seed0"
     expected = policy.load(run_dir, agent=label).act(observations)
     files = export.export(run_dir, tmp_path, agent=label)
     act = load_numpy(tmp_path / "policy.npz")

@@ -20,6 +20,7 @@ agent:
   updates_per_step: 16
   critic_layernorm: false
   obs_norm: false
+  fine_inputs: 0.0
   reward_scale: 1.0
   q_bound: false
   actor_preact_penalty: 0.0
