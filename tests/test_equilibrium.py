@@ -1,0 +1,43 @@
+"""The settling error, gain and feed-forward error of a policy, against closed forms."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from envs.expert import expert_torques
+from envs.params import RobotParams, TaskParams
+from kamma_jax.equilibrium import equilibrium, main
+
+HOLD = 0.04 / 0.1175
+"""Holding torque per m/s of the default robot: wheel damping / wheel radius, N·m per m/s."""
+
+
+def test_a_linear_policy_settles_where_its_torque_meets_the_damping():
+    # T = 8.75 e + 0.2 at v_cmd 1.5: 8.75 e + 0.2 = 0.340426 (1.5 - e) -> e = 0.310638 / 9.090426.
+    linear = lambda obs: np.repeat(8.75 * obs[:, 2:3] + 0.2, 4, axis=1)  # noqa: E731
+    r = equilibrium(linear, 1.5, HOLD)
+    assert r["error"] == pytest.approx(0.034172, abs=2e-5)
+    assert r["gain"] == pytest.approx(8.75, rel=1e-4)
+    assert r["feed_forward"] == pytest.approx(0.2 - 0.510638, abs=1e-5)
+
+
+def test_the_controller_settles_with_its_proportional_error():
+    # K_p m / dt = 0.035 * 25 / 0.1 = 8.75 N·m per m/s on every wheel at zero yaw error, no
+    # feed-forward: e* = HOLD v / (8.75 + HOLD) = 0.680851 / 9.090426 = 0.074898 at 2 m/s.
+    robot, task = RobotParams(), TaskParams()
+    r = equilibrium(lambda obs: np.asarray(expert_torques(obs, robot, task)), 2.0, HOLD)
+    assert r["error"] == pytest.approx(0.074898, abs=2e-5)
+    assert r["gain"] == pytest.approx(8.75, rel=1e-3)
+    assert r["feed_forward"] == pytest.approx(-0.680851, abs=1e-5)
+
+
+def test_a_policy_that_never_meets_the_damping_has_no_equilibrium():
+    r = equilibrium(lambda obs: np.zeros((len(obs), 4)), 1.0, -HOLD)
+    assert np.isnan(r["error"]) and np.isnan(r["gain"])
+
+
+def test_the_command_rejects_too_few_commands(capsys):
+    with pytest.raises(SystemExit):
+        main(["some-run", "--commands", "1"])
+    assert "--commands must be at least 2" in capsys.readouterr().err
