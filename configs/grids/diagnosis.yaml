@@ -54,6 +54,18 @@ variants:
   default-upd64: {config: configs/kamma.yaml, set: [agent.updates_per_step=64]}
   default-batch2048: {config: configs/kamma.yaml, set: [agent.batch_size=2048]}
   default-nstep3: {config: configs/kamma.yaml, set: [agent.n_step=3]}
+  # Fine inputs (agent.fine_inputs: tanh(10 obs / std) beside the normalised observation) at
+  # the project default's 64 updates, 10 seeds, KAMMA 4D and KAMMA-GV: at the small CPU size
+  # they took every seed below the Controller (results/small-cpu-upd32-fine10); compare with
+  # default-upd64. Their own program (wider network input).
+  default-fine10:
+    config: configs/kamma.yaml
+    seeds: 10
+    set: [agent.updates_per_step=64, agent.fine_inputs=10]
+  default-gv-fine10:
+    config: configs/kamma-gv.yaml
+    seeds: 10
+    set: [agent.updates_per_step=64, agent.fine_inputs=10]
 tables:
   single: [thesis, gamma-0.99, gamma-0.97, reward-x0.1, obs-norm, q-bound, preact-0.01,
            trunc-terminal, noise-per-env, handover-150k, td3, layernorm, controller]
@@ -61,3 +73,4 @@ tables:
   ablation: [default, default-ddpg, default-no-layernorm, default-no-obs-norm, default-no-q-bound,
              default-upd64, default-batch2048, default-nstep3, controller]
   noise: [default, default-noise0.2, default-noise-per-env, controller]
+  fine: [default-upd64, default-fine10, default-gv-fine10, controller]
