@@ -39,7 +39,7 @@ def policy_arrays(pi: policy.Policy) -> dict[str, np.ndarray]:
     """The agent's normaliser, actor layers, slot mask, embedding and torque range as float32."""
     params, spec = pi.params
     norm = params.obs_norm
-    std = np.maximum(np.sqrt(np.asarray(norm.var)), normalization.MIN_STD)
+    std = normalization.std(norm)
     mlp = params.actor["params"]["MLP_0"]
     dense = sorted((k for k in mlp if k.startswith("Dense_")), key=lambda k: int(k.split("_")[1]))
     out: dict[str, Any] = {"obs_mean": norm.mean, "obs_std": std,
