@@ -81,8 +81,9 @@ class AgentConfig:
                           "and in the saved policy)", default=True)
     fine_inputs: float = _doc(
         "if > 0, actor and critic also see tanh(fine_inputs x obs / std) of every observation "
-        "(not centred), resolving the near-zero errors that set the steady-state error; 0 = "
-        "normalised observations only (SPEC §5). Fixes the compiled program", default=0.0)
+        "(not centred), resolving the near-zero errors that set the steady-state error "
+        "(docs/learning.md: 10 took every small-size KAMMA 4D seed below the Controller); 0 = "
+        "normalised observations only (SPEC §5). Fixes the compiled program", default=10.0)
     reward_scale: float = _doc("the critic learns the return of reward_scale x stored reward",
                                default=0.1)
     q_bound: bool = _doc("clip the Bellman target at reward_scale x task.bonus / (1 - gamma), "

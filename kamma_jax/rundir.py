@@ -85,6 +85,17 @@ def write_variants(run: RunDir, variants: list[Variant]) -> None:
     write_text(run.config, yaml.safe_dump(C.to_dict(variants[0].cfg), sort_keys=False))
 
 
+ADDED_FIELDS = {"agent": {"fine_inputs": 0.0}}
+"""Fields whose default changed after runs were stored without them: their value before the
+field existed, which a stored config that lacks them trained with (not today's default)."""
+
+
+def _as_stored(config: dict[str, Any]) -> dict[str, Any]:
+    """`config` with the fields it predates set to what it trained with (ADDED_FIELDS)."""
+    return {**config, **{section: {**fields, **config.get(section, {})}
+                         for section, fields in ADDED_FIELDS.items()}}
+
+
 def read_variants(run: RunDir) -> list[Variant]:
     """The variants a run directory trains; a UserError says why it cannot be read."""
     if not run.root.is_dir():
@@ -93,7 +104,7 @@ def read_variants(run: RunDir) -> list[Variant]:
         raise UserError(f"{run.root} is not a run directory (it has no variants.yaml); pass the "
                         "folder train.py wrote, e.g. runs/kamma-gv")
     try:
-        return [Variant(d["name"], C.from_dict(d["config"]), tuple(d["seeds"]))
+        return [Variant(d["name"], C.from_dict(_as_stored(d["config"])), tuple(d["seeds"]))
                 for d in yaml.safe_load(run.variants.read_text())]
     except (yaml.YAMLError, ValueError, KeyError, TypeError) as err:
         raise UserError(f"{run.variants} is unreadable ({one_line(err)}); the run cannot be "

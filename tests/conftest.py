@@ -100,15 +100,16 @@ def tiny_mixed_run(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def tiny_fine_run(tmp_path_factory) -> Path:
-    """A finished tiny 4D run whose networks also see the fine inputs (`agent.fine_inputs`)."""
+def tiny_plain_run(tmp_path_factory) -> Path:
+    """A finished tiny 4D run whose networks see the normalised observations alone
+    (`agent.fine_inputs: 0`, the thesis presets' inputs; the default adds the fine inputs)."""
     from kamma_jax import runner
     from kamma_jax.rundir import Variant
 
-    cfg = C.from_dict({**TINY, "robot": {"episode_steps": 10}})
-    cfg = dataclasses.replace(cfg, agent=dataclasses.replace(cfg.agent, fine_inputs=10.0))
-    out = tmp_path_factory.mktemp("fine") / "run"
-    runner.train([Variant("fine", cfg, (0,))], out, progress=False)
+    cfg = C.from_dict({**TINY, "robot": {"episode_steps": 10},
+                       "agent": {**TINY["agent"], "fine_inputs": 0.0}})
+    out = tmp_path_factory.mktemp("plain") / "run"
+    runner.train([Variant("plain", cfg, (0,))], out, progress=False)
     return out
 
 

@@ -134,8 +134,9 @@ def test_curriculum_grows_only_below_the_threshold():
 
 
 def hand_built_critic(core: str):
-    """A two-head critic with Q_0(s, a) = a_0 and Q_1(s, a) = 0.5 - a_0 (obs ignored)."""
-    cfg = AgentConfig(hidden=(2,), core=core, critics=2, critic_layernorm=False)
+    """A two-head critic with Q_0(s, a) = a_0 and Q_1(s, a) = 0.5 - a_0 (obs ignored): input
+    row 6 is a_0 where the critic sees the 6 normalised observations alone (no fine inputs)."""
+    cfg = AgentConfig(hidden=(2,), core=core, critics=2, critic_layernorm=False, fine_inputs=0.0)
     ddpg = DDPG(cfg, 6, 4)
     agent = ddpg.init(jax.random.PRNGKey(0))
     params = jax.tree.map(jnp.zeros_like, agent.critic)

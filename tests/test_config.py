@@ -174,12 +174,13 @@ def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
         assert grid.variants and all(len(grid.seeds_of(v)) >= 1 for v in grid.variants), f
     # Their files say every row shares one compiled program (agent.critics=2 everywhere) but the
     # diagnosis rows that change array shapes (3-step returns, 64 updates, batch 2048, fine
-    # inputs) and the small grid's domain-randomised row; the anneal grid's rates and the smooth
-    # grid's CAPS weights are traced (one program each).
+    # inputs), the small grid's default rows (fine inputs widen the networks' input beside the
+    # thesis rows) and its domain-randomised row; the anneal grid's rates and the smooth grid's
+    # CAPS weights are traced (one program each).
     shaped = [["default-upd64"], ["default-batch2048"], ["default-nstep3"],
               ["default-fine10", "default-gv-fine10"]]
     for name, agents, own in (("diagnosis", 23 * 5 + 4 * 10, shaped),
-                              ("small-cpu", 5 * 5, [["default-gv-dr"]]),
+                              ("small-cpu", 5 * 5, [["default", "default-gv"], ["default-gv-dr"]]),
                               ("anneal", 3 * 10, []), ("smooth", 4 * 10, []),
                               ("smooth-q", 2 * 5, [])):
         grid = load_grid(name)

@@ -79,7 +79,6 @@ def test_action_maps_embed_and_project():
 
 
 def test_one_update_lowers_critic_loss_on_a_fixed_batch():
-    from kamma_jax import normalization
     from kamma_jax.ddpg import CoreParams
 
     cfg = AgentConfig(hidden=(32, 32), batch_size=64, replay_capacity=64, learning_starts=64,
@@ -91,8 +90,8 @@ def test_one_update_lowers_critic_loss_on_a_fixed_batch():
                               jax.random.normal(k[2], (64,)), jax.random.normal(k[3], (64, 6)),
                               jnp.zeros(64), jnp.zeros(64))
     hp = CoreParams.from_config(cfg, jnp.ones(4), 0.2)
-    obs = normalization.apply(agent.obs_norm, batch.obs)
-    y = ddpg._target(agent, batch, batch.next_obs, k[4], hp)
+    obs = ddpg.inputs(agent.obs_norm, batch.obs)
+    y = ddpg._target(agent, batch, ddpg.inputs(agent.obs_norm, batch.next_obs), k[4], hp)
     before = float(ddpg.critic_loss(agent.critic, obs, batch, y, hp)[0])
     new, metrics = jax.jit(ddpg.update)(agent, batch, k[4], hp)
     after = float(ddpg.critic_loss(new.critic, obs, batch, y, hp)[0])

@@ -8,9 +8,13 @@ expert is at least 0.5 N m off. A third agent in the same program has its critic
 term negated, y = -r + gamma Q' (the critic then learns minus the return): trained the same way it
 must fail the same check, so the check catches a regression in the learning signal.
 
-Measured worst grid errors after 2000 iterations, seeds 20 / 21 / 22, all four learner-core
-pairs: DDPG-SPEC 0.15 / 0.09 / 0.10, KAMMA-SPEC 0.09 / 0.08 / 0.10, DDPG-default
-0.07 / 0.09 / 0.11, KAMMA-default 0.11 / 0.09 / 0.12 N m; the flipped agent 2.5 N m.
+The compiled program's network inputs are the project default's (fine inputs beside the
+normalised observation: `agent.fine_inputs` fixes the program), so the SPEC-core agent has SPEC
+§5's hyperparameters on them. Measured worst grid errors after 2000 iterations on normalised
+inputs alone, seeds 20 / 21 / 22, all four learner-core pairs: DDPG-SPEC 0.15 / 0.09 / 0.10,
+KAMMA-SPEC 0.09 / 0.08 / 0.10, DDPG-default 0.07 / 0.09 / 0.11, KAMMA-default 0.11 / 0.09 /
+0.12 N m; the flipped agent 2.5 N m. With fine inputs (2-core CPU, 2026-12-18), seed 20:
+DDPG-SPEC 0.12, KAMMA-default 0.13, flipped 2.5 N m.
 """
 
 from __future__ import annotations
@@ -128,7 +132,8 @@ def test_a_flipped_critic_target_fails_the_check(learned):
 def learned_n_step() -> np.ndarray:
     """Grid torques (seeds, grid) of KAMMA on the default core with 3-step returns (a compiled
     program of its own: n fixes the sampler's shapes), seeds 20, 21, 22. Measured worst grid
-    errors 0.18 / 0.11 / 0.12 N m (2-core CPU, 2026-12-15)."""
+    errors 0.18 / 0.11 / 0.12 N m on normalised inputs alone (2-core CPU, 2026-12-15), 0.13 /
+    0.12 / 0.17 with fine inputs (2026-12-18)."""
     env = ProbeEnv()
     cfg = C.from_dict({**PROBE, "agent": {**PROBE["agent"], "algo": "kamma", "n_step": 3}})
     trainer = Trainer(env, cfg)

@@ -119,3 +119,14 @@ def test_grid_rerun_reuses_finished_runs_and_finishes_an_interrupted_one(tiny_gr
     assert code == 2
     assert capsys.readouterr().err == (f"error: resume {run}: train.episodes 4 is shorter than "
                                        "the saved run's 8\n")
+
+
+@pytest.mark.parametrize("stored, fine", [("small-cpu-upd32", 0.0), ("small-cpu-upd32-fine10", 10.0)])
+def test_stored_runs_load_with_the_inputs_they_trained_with(stored, fine):
+    """results/small-cpu-upd32 was written before `agent.fine_inputs` existed (its configs lack
+    the field) and trained on normalised observations only; the fine10 run stored 10. Each
+    policy restores into networks of its own input width (6 or 12), or orbax refuses."""
+    pi = policy.load(Path(__file__).parents[1] / "results" / stored / "runs" / "pack0-default")
+    assert pi.cfg.agent.fine_inputs == fine
+    width = pi.params[0].actor["params"]["MLP_0"]["Dense_0"]["kernel"].shape[0]
+    assert width == (12 if fine else 6)

@@ -3,15 +3,18 @@
 # out. All rows share one compiled program (agent.critics=2 everywhere: the ddpg rows train a
 # second, unused critic head) but the last three, which change array shapes. `robust` is
 # the default core on the thesis file; `default` and `default-gv` are configs/kamma.yaml and
-# configs/kamma-gv.yaml (AgentConfig defaults) at the grid's 16 updates per step.
+# configs/kamma-gv.yaml (AgentConfig defaults but fine_inputs) at the grid's 16 updates per step.
 name: diagnosis
 seeds: 5
 seed: 20
 set:
   - agent.critics=2
+  # The diagnosis is of the core on normalised observations alone (its rows predate the fine
+  # inputs of the project default); the `fine` rows add them back.
+  - agent.fine_inputs=0
   # The thesis's 16 updates per vectorised step for every row, so they all share one program:
-  # `default` / `default-gv` are the default core at 16 updates, `default-upd64` the project
-  # default as it stands (64 updates, docs/learning.md).
+  # `default` / `default-gv` are the default core at 16 updates, `default-upd64` at the project
+  # default's 64 updates (docs/learning.md), all three without fine inputs.
   - agent.updates_per_step=16
   - train.checkpoint_every=1000000
   - train.checkpoint_replay=false
@@ -55,9 +58,10 @@ variants:
   default-batch2048: {config: configs/kamma.yaml, set: [agent.batch_size=2048]}
   default-nstep3: {config: configs/kamma.yaml, set: [agent.n_step=3]}
   # Fine inputs (agent.fine_inputs: tanh(10 obs / std) beside the normalised observation) at
-  # the project default's 64 updates, 10 seeds, KAMMA 4D and KAMMA-GV: at the small CPU size
-  # they took every seed below the Controller (results/small-cpu-upd32-fine10); compare with
-  # default-upd64. Their own program (wider network input).
+  # the project default's 64 updates, 10 seeds, KAMMA 4D and KAMMA-GV: the project default
+  # itself. At the small CPU size they took every KAMMA 4D seed below the Controller
+  # (results/small-cpu-upd32-fine10); compare with default-upd64. Their own program (wider
+  # network input).
   default-fine10:
     config: configs/kamma.yaml
     seeds: 10

@@ -22,6 +22,8 @@ set:
   - train.checkpoint_replay=false
 variants:
   thesis: configs/thesis/kamma.yaml
+  # The default rows are their own program beside the thesis rows (fine inputs widen the
+  # networks' input).
   default: configs/kamma.yaml
   thesis-gv: configs/thesis/kamma-gv.yaml
   default-gv: configs/kamma-gv.yaml
