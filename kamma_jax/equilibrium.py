@@ -29,12 +29,14 @@ def equilibrium(torque: Callable[[np.ndarray], np.ndarray], v_cmd: float, hold: 
                 ) -> dict[str, float]:
     """Settling error e*, gain dT/de at e* and feed-forward error at one command; `torque` maps
     observations (n, 6) to wheel torques (n, 4), `hold` is the holding torque per m/s (c/R).
-    e* is the crossing of T - hold·v nearest to e = 0 (NaN if none in +/-0.5 m/s)."""
+    e* is the stable crossing of T - hold·v nearest to e = 0, the one where the excess torque
+    rises with the error (a larger error then accelerates the chassis back); NaN if none in
+    +/-0.5 m/s. An unstable crossing nearer to 0 is one the speed runs away from."""
     zeros = np.zeros_like(ERRORS)
     obs = np.stack([np.full_like(ERRORS, v_cmd), zeros, ERRORS, zeros, zeros, zeros], -1)
     t = np.asarray(torque(obs.astype(np.float32))).mean(-1)
     excess = t - hold * (v_cmd - ERRORS)
-    cross = np.nonzero(np.diff(np.sign(excess)))[0]
+    cross = np.nonzero((excess[:-1] < 0) & (excess[1:] >= 0))[0]
     feed_forward = float(np.interp(0.0, ERRORS, t) - hold * v_cmd)
     if len(cross) == 0:
         return {"error": float("nan"), "gain": float("nan"), "feed_forward": feed_forward}

@@ -32,6 +32,20 @@ def test_the_controller_settles_with_its_proportional_error():
     assert r["feed_forward"] == pytest.approx(-0.680851, abs=1e-5)
 
 
+def test_the_stable_crossing_is_chosen_over_a_nearer_unstable_one():
+    # T = hold (v_cmd - e) + 20 (e - 0.05)(e + 0.02) at v_cmd 1.5: the excess torque crosses 0
+    # at e = -0.02 falling (slope -1.4: a faster chassis brakes less, it runs away) and at
+    # e = +0.05 rising (slope +1.4, stable). The settling error is +0.05, the gain there
+    # dT/de = -HOLD + 20 (2 e - 0.03) = 1.4 - HOLD (measured over +/-0.01 m/s around the
+    # crossing's 0.1 mm/s cell, whose centre 0.04995 gives 0.002 less).
+    def torque(obs):
+        e = obs[:, 2:3]
+        return np.repeat(HOLD * (1.5 - e) + 20 * (e - 0.05) * (e + 0.02), 4, axis=1)
+    r = equilibrium(torque, 1.5, HOLD)
+    assert r["error"] == pytest.approx(0.05, abs=1e-5)
+    assert r["gain"] == pytest.approx(1.4 - HOLD, abs=3e-3)
+
+
 def test_a_policy_that_never_meets_the_damping_has_no_equilibrium():
     r = equilibrium(lambda obs: np.zeros((len(obs), 4)), 1.0, -HOLD)
     assert np.isnan(r["error"]) and np.isnan(r["gain"])
