@@ -114,8 +114,12 @@ def load_grid(name_or_path: str, seeds: int | None = None, episodes: int | None 
                                  + [f"name={n}"])
     tables = {t: [v for v in vs if v in variants or v == CONTROLLER]
               for t, vs in raw.get("tables", {"all": names}).items()}
-    tables = {t: vs for t, vs in tables.items() if any(v != CONTROLLER for v in vs)}
-    return Grid(raw.get("name", path.stem), variants, tuple(range(first, first + n_seeds)), tables,
+    # A table of the Controller alone, or with the rows of an earlier one, says nothing new.
+    kept: dict[str, list[str]] = {}
+    for t, vs in tables.items():
+        if any(v != CONTROLLER for v in vs) and vs not in kept.values():
+            kept[t] = vs
+    return Grid(raw.get("name", path.stem), variants, tuple(range(first, first + n_seeds)), kept,
                 variant_seeds)
 
 

@@ -164,6 +164,20 @@ def test_grid_entries_carry_their_own_overrides_and_seed_counts():
         load_grid("tiny", first_seed=-1)
 
 
+def test_a_grid_run_on_some_variants_keeps_only_the_tables_that_say_something_new():
+    from kamma_jax.grid import load_grid
+
+    # configs/grids/small-cpu.yaml: small = [thesis, default, thesis-gv, default-gv, controller],
+    # dr = [default-gv, default-gv-dr, controller]. With default-gv alone both come down to
+    # [default-gv, controller]: one table. With default alone dr is the Controller's: none.
+    assert load_grid("small-cpu", only=["default-gv"]).tables == {"small": ["default-gv",
+                                                                            "controller"]}
+    assert load_grid("small-cpu", only=["default"]).tables == {"small": ["default", "controller"]}
+    both = load_grid("small-cpu", only=["default-gv", "default-gv-dr"]).tables
+    assert both == {"small": ["default-gv", "controller"],
+                    "dr": ["default-gv", "default-gv-dr", "controller"]}
+
+
 def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
     from kamma_jax.grid import load_grid, packs
 
