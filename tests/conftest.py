@@ -33,8 +33,12 @@ from kamma_jax import config as C  # noqa: E402
 from kamma_jax.envs import Randomization, RobotParams, SkidSteerEnv, TaskParams  # noqa: E402
 
 TINY = {
+    # Normalised observations alone: with the fine inputs (the default), which scale the yaw
+    # rate's float noise by 10, runs whose sums are ordered differently (two devices, two
+    # processes) drifted past the placement tests' tolerances (mean action difference 0.008
+    # against 0.005, 2026-12-18); `tiny_fine_run` and the tiny grid have them.
     "agent": {"hidden": [32, 32], "batch_size": 64, "replay_capacity": 4000,
-              "learning_starts": 64, "updates_per_step": 2},
+              "learning_starts": 64, "updates_per_step": 2, "fine_inputs": 0.0},
     "train": {"num_envs": 4, "episodes": 8, "num_seeds": 1, "chunk_iterations": 25,
               "checkpoint_every": 1, "evaluate": False},
 }
@@ -100,16 +104,16 @@ def tiny_mixed_run(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def tiny_plain_run(tmp_path_factory) -> Path:
-    """A finished tiny 4D run whose networks see the normalised observations alone
-    (`agent.fine_inputs: 0`, the thesis presets' inputs; the default adds the fine inputs)."""
+def tiny_fine_run(tmp_path_factory) -> Path:
+    """A finished tiny 4D run whose networks also see the fine inputs (`agent.fine_inputs`, the
+    project default)."""
     from kamma_jax import runner
     from kamma_jax.rundir import Variant
 
     cfg = C.from_dict({**TINY, "robot": {"episode_steps": 10},
-                       "agent": {**TINY["agent"], "fine_inputs": 0.0}})
-    out = tmp_path_factory.mktemp("plain") / "run"
-    runner.train([Variant("plain", cfg, (0,))], out, progress=False)
+                       "agent": {**TINY["agent"], "fine_inputs": 10.0}})
+    out = tmp_path_factory.mktemp("fine") / "run"
+    runner.train([Variant("fine", cfg, (0,))], out, progress=False)
     return out
 
 

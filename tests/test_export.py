@@ -12,7 +12,7 @@ from kamma_jax import export, policy
 from kamma_jax.errors import run_command
 from kamma_jax.numpy_policy import load as load_numpy
 
-LEARNERS = ("d4", "d1", "plain")
+LEARNERS = ("d4", "d1", "fine")
 
 
 @pytest.fixture(scope="module")
@@ -22,9 +22,9 @@ def run_dir(tiny_mixed_run) -> Path:
 
 @pytest.fixture
 def learner_run(request, agent) -> Path:
-    """The run holding `agent`: the mixed 4D / 1D run (fine inputs, the default), or the one
-    without them."""
-    return request.getfixturevalue("tiny_plain_run" if agent == "plain" else "tiny_mixed_run")
+    """The run holding `agent`: the mixed 4D / 1D run (normalised observations alone), or the
+    one with fine inputs."""
+    return request.getfixturevalue("tiny_fine_run" if agent == "fine" else "tiny_mixed_run")
 
 
 @pytest.fixture(scope="module")
