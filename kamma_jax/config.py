@@ -94,7 +94,9 @@ class AgentConfig:
     smooth_temporal: float = _doc(
         "CAPS temporal smoothness (Mysore et al. 2021): weight of the mean squared change of "
         "mu(s) from a stored state to its stored successor (n steps on with n-step returns) in "
-        "the actor loss; 0 compiles the term out unless a packed agent uses it", default=0.0)
+        "the actor loss (docs/learning.md: 1 made small-size KAMMA 4D and KAMMA-GV with fine "
+        "inputs several times smoother at equal tracking); 0 compiles the term out unless a "
+        "packed agent uses it (SPEC §5)", default=1.0)
     smooth_spatial: float = _doc(
         "CAPS spatial smoothness: weight of the mean squared change of mu(s) under Gaussian "
         "noise of std smooth_sigma on the normalised observation, in the actor loss", default=0.0)

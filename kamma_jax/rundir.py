@@ -85,7 +85,7 @@ def write_variants(run: RunDir, variants: list[Variant]) -> None:
     write_text(run.config, yaml.safe_dump(C.to_dict(variants[0].cfg), sort_keys=False))
 
 
-ADDED_FIELDS = {"agent": {"fine_inputs": 0.0}}
+ADDED_FIELDS = {"agent": {"fine_inputs": 0.0, "smooth_temporal": 0.0}}
 """Fields whose default changed after runs were stored without them: their value before the
 field existed, which a stored config that lacks them trained with (not today's default)."""
 

@@ -117,7 +117,8 @@ def test_total_iterations_round_to_whole_chunks():
 THESIS_AGENT = {"core": "ddpg", "critic_heads": 1, "hidden": (512, 512, 128), "actor_lr": 3e-4,
                 "critic_lr": 1e-3, "lr_final": 1.0, "batch_size": 512, "noise_std": 0.1,
                 "tau": 0.01, "gamma": 0.999, "critic_layernorm": False, "obs_norm": False,
-                "fine_inputs": 0.0, "reward_scale": 1.0, "q_bound": False, "actor_preact_penalty": 0.0}
+                "fine_inputs": 0.0, "smooth_temporal": 0.0, "reward_scale": 1.0, "q_bound": False,
+                "actor_preact_penalty": 0.0}
 """SPEC §5 / thesis Table 4.2, the thesis preset's agent."""
 
 
@@ -192,7 +193,7 @@ def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
     # thesis rows) and its domain-randomised row; the anneal grid's rates and the smooth grid's
     # CAPS weights are traced (one program each).
     shaped = [["default-upd64"], ["default-batch2048"], ["default-nstep3"],
-              ["default-fine10", "default-gv-fine10"]]
+              ["project-default", "project-default-gv"]]
     for name, agents, own in (("diagnosis", 23 * 5 + 4 * 10, shaped),
                               ("small-cpu", 5 * 5, [["default", "default-gv"], ["default-gv-dr"]]),
                               ("anneal", 3 * 10, []), ("smooth", 4 * 10, []),

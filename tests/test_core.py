@@ -21,9 +21,9 @@ BONUS = 0.2
 
 def _agent(**kw):
     """A small agent; every option a test does not set is off (scale 1, no bound, no penalty,
-    no LayerNorm, no fine inputs: the networks see the 6 observations)."""
+    no LayerNorm, no fine inputs: the networks see the 6 observations, no CAPS)."""
     kw = {"reward_scale": 1.0, "q_bound": False, "actor_preact_penalty": 0.0,
-          "critic_layernorm": False, "fine_inputs": 0.0, **kw}
+          "critic_layernorm": False, "fine_inputs": 0.0, "smooth_temporal": 0.0, **kw}
     cfg = AgentConfig(hidden=(16, 16), batch_size=32, replay_capacity=64, learning_starts=32,
                       **kw)
     ddpg = DDPG(cfg, 6, 4)

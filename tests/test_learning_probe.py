@@ -10,11 +10,14 @@ must fail the same check, so the check catches a regression in the learning sign
 
 The compiled program's network inputs are the project default's (fine inputs beside the
 normalised observation: `agent.fine_inputs` fixes the program), so the SPEC-core agent has SPEC
-§5's hyperparameters on them. Measured worst grid errors after 2000 iterations on normalised
+§5's hyperparameters on them; the default core's CAPS temporal term is compiled in, at weight 0
+for the SPEC core. Measured worst grid errors after 2000 iterations on normalised
 inputs alone, seeds 20 / 21 / 22, all four learner-core pairs: DDPG-SPEC 0.15 / 0.09 / 0.10,
 KAMMA-SPEC 0.09 / 0.08 / 0.10, DDPG-default 0.07 / 0.09 / 0.11, KAMMA-default 0.11 / 0.09 /
 0.12 N m; the flipped agent 2.5 N m. With fine inputs (2-core CPU, 2026-12-18), seed 20:
-DDPG-SPEC 0.12, KAMMA-default 0.13, flipped 2.5 N m.
+DDPG-SPEC 0.12, KAMMA-default 0.13, flipped 2.5 N m; with CAPS temporal 1 on the default core
+as well (the default since 2026-12-18, same day): 0.12, 0.20, 2.5 N m (the term pulls mu(s) and
+mu(s') together while the deadbeat torque changes from s to s').
 """
 
 from __future__ import annotations
@@ -40,7 +43,8 @@ PROBE = {
     "train": {"num_envs": 16},
 }
 SPEC_CORE = {"core": "ddpg", "gamma": 0.999, "critic_layernorm": False, "obs_norm": False,
-             "reward_scale": 1.0, "q_bound": False, "actor_preact_penalty": 0.0}
+             "reward_scale": 1.0, "q_bound": False, "actor_preact_penalty": 0.0,
+             "smooth_temporal": 0.0}
 """SPEC §5 / configs/thesis; the other agents run the project's default (robust) core."""
 ITERATIONS, CHUNK = 2000, 500
 TOL = 0.3
@@ -133,7 +137,8 @@ def learned_n_step() -> np.ndarray:
     """Grid torques (seeds, grid) of KAMMA on the default core with 3-step returns (a compiled
     program of its own: n fixes the sampler's shapes), seeds 20, 21, 22. Measured worst grid
     errors 0.18 / 0.11 / 0.12 N m on normalised inputs alone (2-core CPU, 2026-12-15), 0.13 /
-    0.12 / 0.17 with fine inputs (2026-12-18)."""
+    0.12 / 0.17 with fine inputs, 0.21 / 0.14 / 0.16 with fine inputs and CAPS temporal 1 (both
+2026-12-18)."""
     env = ProbeEnv()
     cfg = C.from_dict({**PROBE, "agent": {**PROBE["agent"], "algo": "kamma", "n_step": 3}})
     trainer = Trainer(env, cfg)

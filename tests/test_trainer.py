@@ -158,9 +158,10 @@ def test_trainer_refuses_an_env_without_four_wheel_actions(tiny_cfg):
 
 
 def test_a_pack_compiles_the_caps_terms_in_only_where_an_agent_uses_them(tiny_cfg):
+    off = C.override(tiny_cfg, ["agent.smooth_temporal=0"])
     smooth = C.override(tiny_cfg, ["agent.smooth_temporal=0.5"])
-    mixed = build_pack([Variant("plain", tiny_cfg, (0,)), Variant("caps", smooth, (0,))])
-    plain = build_pack([Variant("plain", tiny_cfg, (0, 1))])
+    mixed = build_pack([Variant("plain", off, (0,)), Variant("caps", smooth, (0,))])
+    plain = build_pack([Variant("plain", off, (0, 1))])
     assert mixed.trainer.ddpg.smoothing and not plain.trainer.ddpg.smoothing
     np.testing.assert_allclose(np.asarray(mixed.specs.core.smooth_temporal), [0.0, 0.5])
 

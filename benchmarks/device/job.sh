@@ -17,8 +17,9 @@
 # default core at 16 updates (10 seeds) beside each ingredient taken out and the robust
 # combination on the thesis file (35 agents); noise: the default core at 16 updates with
 # exploration noise 0.2 and per-env levels 0.05-0.4 beside it (20 agents, one program);
-# nstep3, batch2048: the rows with other array shapes; fine: KAMMA 4D and KAMMA-GV with fine
-# inputs at 64 updates (10 seeds each) beside default-upd64 (25 agents, two programs);
+# nstep3, batch2048: the rows with other array shapes; fine: the project default (fine inputs and
+# CAPS temporal) KAMMA 4D and KAMMA-GV at 64 updates (10 seeds each) beside default-upd64 without
+# either (25 agents, two programs);
 # adaptive4d, adaptivegv: issue 13's adaptive grid (configs/grids/adaptive.yaml) in its two packs.
 # Shift suites and sim2sim run on the CPU from the policies that come back
 # (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds instead of the grid's own count
@@ -63,7 +64,7 @@ for s in $(cat $S/steps); do
       default-no-obs-norm default-no-q-bound robust ;;
     batch2048) grid batch2048 diagnosis --variants default-batch2048 ;;
     noise) grid noise diagnosis --variants default default-noise0.2 default-noise-per-env ;;
-    fine) grid fine diagnosis --variants default-upd64 default-fine10 default-gv-fine10 ;;
+    fine) grid fine diagnosis --variants default-upd64 project-default project-default-gv ;;
     adaptive4d) grid adaptive4d adaptive --variants kamma kamma-sched kamma-early kamma-q kamma-all ;;
     adaptivegv) grid adaptivegv adaptive --variants kamma-gv kamma-gv-sched kamma-gv-early \
       kamma-gv-cur kamma-gv-q kamma-gv-all ;;

@@ -3,15 +3,18 @@
 # out. All rows share one compiled program (agent.critics=2 everywhere: the ddpg rows train a
 # second, unused critic head) but the last three, which change array shapes. `robust` is
 # the default core on the thesis file; `default` and `default-gv` are configs/kamma.yaml and
-# configs/kamma-gv.yaml (AgentConfig defaults but fine_inputs) at the grid's 16 updates per step.
+# configs/kamma-gv.yaml (AgentConfig defaults but fine inputs and CAPS) at the grid's 16 updates
+# per step.
 name: diagnosis
 seeds: 5
 seed: 20
 set:
   - agent.critics=2
-  # The diagnosis is of the core on normalised observations alone (its rows predate the fine
-  # inputs of the project default); the `fine` rows add them back.
+  # The diagnosis is of the core on normalised observations alone and without CAPS (its rows
+  # predate the fine inputs and the CAPS temporal term of the project default); the `fine` rows
+  # add the fine inputs back.
   - agent.fine_inputs=0
+  - agent.smooth_temporal=0
   # The thesis's 16 updates per vectorised step for every row, so they all share one program:
   # `default` / `default-gv` are the default core at 16 updates, `default-upd64` at the project
   # default's 64 updates (docs/learning.md), all three without fine inputs.
@@ -57,19 +60,20 @@ variants:
   default-upd64: {config: configs/kamma.yaml, set: [agent.updates_per_step=64]}
   default-batch2048: {config: configs/kamma.yaml, set: [agent.batch_size=2048]}
   default-nstep3: {config: configs/kamma.yaml, set: [agent.n_step=3]}
-  # Fine inputs (agent.fine_inputs: tanh(10 obs / std) beside the normalised observation) at
-  # the project default's 64 updates, 10 seeds, KAMMA 4D and KAMMA-GV: the project default
-  # itself. At the small CPU size they took every KAMMA 4D seed below the Controller
-  # (results/small-cpu-upd32-fine10); compare with default-upd64. Their own program (wider
-  # network input).
-  default-fine10:
+  # The project default itself (fine inputs, agent.fine_inputs: tanh(10 obs / std) beside the
+  # normalised observation, and CAPS's temporal term, agent.smooth_temporal: 1) at its 64
+  # updates, 10 seeds, KAMMA 4D and KAMMA-GV. At the small CPU size fine inputs took every
+  # KAMMA 4D seed below the Controller and CAPS made the torques several times smoother at equal
+  # tracking (docs/learning.md); compare with default-upd64. Their own program (wider network
+  # input).
+  project-default:
     config: configs/kamma.yaml
     seeds: 10
-    set: [agent.updates_per_step=64, agent.fine_inputs=10]
-  default-gv-fine10:
+    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1]
+  project-default-gv:
     config: configs/kamma-gv.yaml
     seeds: 10
-    set: [agent.updates_per_step=64, agent.fine_inputs=10]
+    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1]
 tables:
   single: [thesis, gamma-0.99, gamma-0.97, reward-x0.1, obs-norm, q-bound, preact-0.01,
            trunc-terminal, noise-per-env, handover-150k, td3, layernorm, controller]
@@ -77,4 +81,4 @@ tables:
   ablation: [default, default-ddpg, default-no-layernorm, default-no-obs-norm, default-no-q-bound,
              default-upd64, default-batch2048, default-nstep3, controller]
   noise: [default, default-noise0.2, default-noise-per-env, controller]
-  fine: [default-upd64, default-fine10, default-gv-fine10, controller]
+  fine: [default-upd64, project-default, project-default-gv, controller]

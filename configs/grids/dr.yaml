@@ -9,10 +9,12 @@ name: dr
 seeds: 5
 seed: 20
 set:
-  # Normalised observations only: these rows continue the DR series measured before fine inputs
-  # became the default (results/gpu-dr, results/gpu-dr4d, results/gpu-anneal); fine inputs under
-  # observation noise are not measured yet (docs/learning.md).
+  # Normalised observations only, no CAPS: these rows continue the DR series measured before fine
+  # inputs and the CAPS temporal term became the default (results/gpu-dr, results/gpu-dr4d,
+  # results/gpu-anneal); fine inputs under observation noise are not measured yet
+  # (docs/learning.md).
   - agent.fine_inputs=0
+  - agent.smooth_temporal=0
   - train.checkpoint_every=1000000
   - train.checkpoint_replay=false
 variants:

@@ -7,6 +7,9 @@ name: smooth-q
 seeds: 5
 seed: 20
 set:
+  # The rows add CAPS to a baseline without it (the project default has the temporal term
+  # since 2026-12-18).
+  - agent.smooth_temporal=0
   - probe.envs=16
   - train.checkpoint_every=1000000
   - train.checkpoint_replay=false

@@ -3,13 +3,16 @@
 # CAPS (Mysore et al. 2021) in the actor loss: the mean squared change of mu from a state to its
 # stored successor (temporal) and under noise of std 0.05 on the normalised state (spatial), at
 # two weights; and the actor's pre-activation penalty at 5x the default (without it, 6 of 10
-# small-size seeds chatter: results/small-cpu-preact0); beside the default on the same seeds
+# small-size seeds chatter: results/small-cpu-preact0); beside the default without CAPS on the same seeds
 # (20-29, those of results/gpu-anneal). The weights are traced data: all 40 agents share one
 # compiled program.
 name: smooth
 seeds: 10
 seed: 20
 set:
+  # The rows add CAPS to a baseline without it (the project default has the temporal term
+  # since 2026-12-18).
+  - agent.smooth_temporal=0
   - train.checkpoint_every=1000000
   - train.checkpoint_replay=false
 variants:

@@ -21,6 +21,7 @@ agent:
   critic_layernorm: false
   obs_norm: false
   fine_inputs: 0.0
+  smooth_temporal: 0.0
   reward_scale: 1.0
   q_bound: false
   actor_preact_penalty: 0.0
