@@ -11,8 +11,8 @@ seed: 20
 set:
   # Normalised observations only, no CAPS: these rows continue the DR series measured before fine
   # inputs and the CAPS temporal term became the default (results/gpu-dr, results/gpu-dr4d,
-  # results/gpu-anneal); fine inputs under observation noise are not measured yet
-  # (docs/learning.md).
+  # results/gpu-anneal); the default's fine inputs and CAPS under DR are measured at small size
+  # in results/small-cpu-dr-fine (docs/learning.md).
   - agent.fine_inputs=0
   - agent.smooth_temporal=0
   - train.checkpoint_every=1000000

@@ -3,9 +3,9 @@
 # CAPS (Mysore et al. 2021) in the actor loss: the mean squared change of mu from a state to its
 # stored successor (temporal) and under noise of std 0.05 on the normalised state (spatial), at
 # two weights; and the actor's pre-activation penalty at 5x the default (without it, 6 of 10
-# small-size seeds chatter: results/small-cpu-preact0); beside the default without CAPS on the same seeds
-# (20-29, those of results/gpu-anneal). The weights are traced data: all 40 agents share one
-# compiled program.
+# small-size seeds chatter: results/small-cpu-preact0); beside the default without CAPS on the
+# same seeds (20-29, those of results/gpu-anneal). The weights are traced data: all 40 agents
+# share one compiled program.
 name: smooth
 seeds: 10
 seed: 20
