@@ -131,31 +131,48 @@ def evaluate_shift(run: LoadedRun, run_dir: str | Path, shift: Shift) -> dict[st
     ep = jax.jit(jax.vmap(lambda p, c: rollout(
         env, lambda o: act(p, c, o), cmds, cfg.robot.episode_steps)))(params, is_controller)
     rows = episode_metrics(ep, cmds[None], env.dt)
-    policy_err = rows["tracking_error"][:n]
-    ctrl_err = float(rows["tracking_error"][n].mean())
     out = {"shift": shift.name, "settings": dict(shift.settings), "run": run.cfg.name,
            "iterations": run.iterations, "labels": run.labels, "commands": np.asarray(cmds),
            "policy": {k: v[:n] for k, v in rows.items()},
            "controller": {k: v[n] for k, v in rows.items()},
-           "summary": {"policy_tracking_error": float(policy_err.mean()),
-                       "policy_tracking_error_std": float(policy_err.mean(-1).std()),
-                       "controller_tracking_error": ctrl_err,
-                       "ratio": float(policy_err.mean() / ctrl_err)}}
+           "summary": summary(rows["tracking_error"][:n], rows["tracking_error"][n])}
     payload = _jsonable(out)
     write_json(RunDir(run_dir).root / f"eval_shift_{shift.name}.json", payload)
     return payload
 
 
+def summary(policy_err: np.ndarray, controller_err: np.ndarray) -> dict[str, float | int]:
+    """Of per-episode tracking errors (agents, commands) and the Controller's (commands,): the
+    mean over agents and commands (± std of the agents' means), the median and the worst agent,
+    the Controller's mean, the ratio of the means, and how many agents are at or below the
+    Controller (the per-seed reading a target like "on every seed" needs)."""
+    per_agent = np.asarray(policy_err, np.float64).mean(-1)
+    ctrl = float(np.mean(controller_err))
+    return {"policy_tracking_error": float(per_agent.mean()),
+            "policy_tracking_error_std": float(per_agent.std()),
+            "policy_tracking_error_median": float(np.median(per_agent)),
+            "policy_tracking_error_worst": float(per_agent.max()),
+            "controller_tracking_error": ctrl,
+            "ratio": float(per_agent.mean() / ctrl),
+            "agents_at_or_below_controller": int(np.sum(per_agent <= ctrl))}
+
+
 def table(results: list[dict[str, Any]]) -> str:
-    """Markdown: shifts x (policy tracking error, Controller tracking error, ratio)."""
-    lines = ["| shift | settings | policy tracking error (m/s) | Controller (m/s) | ratio |",
-             "|---|---|---|---|---|"]
+    """Markdown: shifts x (policy tracking error: mean ± std, median and worst agent; Controller;
+    ratio of the means; agents at or below the Controller)."""
+    lines = ["| shift | settings | policy tracking error (m/s) | median agent | worst agent | "
+             "Controller (m/s) | ratio | agents ≤ Controller |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in results:
         s = r["summary"]
         settings = ", ".join(f"{k}={v}" for k, v in r["settings"].items()) or "-"
+        n = len(r["labels"])
         lines.append(f"| {r['shift']} | {settings} | {s['policy_tracking_error']:.4f} ± "
-                     f"{s['policy_tracking_error_std']:.4f} | {s['controller_tracking_error']:.4f} | "
-                     f"{s['ratio']:.3f} |")
+                     f"{s['policy_tracking_error_std']:.4f} | "
+                     f"{s['policy_tracking_error_median']:.4f} | "
+                     f"{s['policy_tracking_error_worst']:.4f} | "
+                     f"{s['controller_tracking_error']:.4f} | {s['ratio']:.3f} | "
+                     f"{s['agents_at_or_below_controller']}/{n} |")
     return "\n".join(lines) + "\n"
 
 
@@ -167,6 +184,7 @@ def run_suite(run: LoadedRun, run_dir: str | Path, suite: str) -> list[dict[str,
                                         "rows": [{"shift": r["shift"], "settings": r["settings"],
                                                   **r["summary"]} for r in results]})
     md = (f"# {suite}: {run.cfg.name}\n\nMean tracking error over the ramp and the run's "
-          f"{len(run.labels)} agent(s) (± std over agents); ratio = policy / Controller.\n\n")
+          f"{len(run.labels)} agent(s) (± std over agents), the median and the worst agent's; "
+          "ratio = policy mean / Controller.\n\n")
     write_text(root / f"{suite}.md", md + table(results))
     return results

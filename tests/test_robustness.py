@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import jax
+import numpy as np
 import pytest
 
 from kamma_jax import config as C
@@ -82,3 +83,22 @@ def test_suite_command_writes_the_table(tiny_mixed_run, monkeypatch, capsys):
     table = (tiny_mixed_run / "robustness.md").read_text()
     assert "| latency-1-step | randomization.latency_prob=1.0 |" in table
     assert "latency-1-step" in capsys.readouterr().out
+
+
+def test_summary_reads_every_agent_against_the_controller():
+    """Three agents' per-command errors, by hand: means 0.3, 0.5, 0.35 m/s against a Controller
+    mean of 0.4, so the mean is 0.3833, the median agent 0.35, the worst 0.5, two of three at
+    or below the Controller."""
+    policy = np.array([[0.2, 0.4], [0.5, 0.5], [0.3, 0.4]])
+    s = robustness.summary(policy, np.array([0.35, 0.45]))
+    assert s["policy_tracking_error"] == pytest.approx(1.15 / 3)
+    # deviations -1/12, 7/60, -1/30: variance (25 + 49 + 4) / 3600 / 3 = 0.065 / 9
+    assert s["policy_tracking_error_std"] == pytest.approx(np.sqrt(0.065 / 9))
+    assert s["policy_tracking_error_median"] == pytest.approx(0.35)
+    assert s["policy_tracking_error_worst"] == pytest.approx(0.5)
+    assert s["controller_tracking_error"] == pytest.approx(0.4)
+    assert s["ratio"] == pytest.approx(1.15 / 1.2)
+    assert s["agents_at_or_below_controller"] == 2
+    row = robustness.table([{"shift": "nominal", "settings": {}, "labels": ["a", "b", "c"],
+                             "summary": s}]).splitlines()[-1]
+    assert row == "| nominal | - | 0.3833 ± 0.0850 | 0.3500 | 0.5000 | 0.4000 | 0.958 | 2/3 |"
