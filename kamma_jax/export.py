@@ -62,24 +62,30 @@ def onnx_model(w: dict[str, np.ndarray]) -> Any:
     inits, nodes = [], []
 
     def const(name: str, value: np.ndarray) -> str:
-        inits.append(numpy_helper.from_array(np.asarray(value, np.float32), name))
+        inits.append(numpy_helper.from_array(np.asarray(value, np.float64), name))
         return name
 
     def node(op: str, inputs: list[str], out: str, **attrs: Any) -> str:
         nodes.append(helper.make_node(op, inputs, [out], **attrs))
         return out
 
-    x = node("Sub", ["obs", const("obs_mean", w["obs_mean"])], "centred")
+    # float32 in and out, float64 inside (as `numpy_policy`): see its docstring.
+    obs = node("Cast", ["obs"], "obs64", to=TensorProto.DOUBLE)
+    x = node("Sub", [obs, const("obs_mean", w["obs_mean"])], "centred")
     x = node("Div", [x, const("obs_std", w["obs_std"])], "normalised")
     if float(w.get("fine_inputs", 0.0)) > 0:
-        f = node("Div", ["obs", "obs_std"], "scaled")
+        f = node("Div", [obs, "obs_std"], "scaled")
         f = node("Mul", [f, const("fine_inputs", w["fine_inputs"])], "fine_pre")
         f = node("Tanh", [f], "fine")
         x = node("Concat", [x, f], "inputs", axis=-1)
+    zero, one = const("zero", np.zeros(())), const("one", np.ones(()))
     for i in range(int(w["hidden_layers"])):
         x = node("MatMul", [x, const(f"kernel_{i}", w[f"kernel_{i}"])], f"dense_{i}")
         x = node("Add", [x, const(f"bias_{i}", w[f"bias_{i}"])], f"pre_{i}")
-        x = node("Elu", [x], f"hidden_{i}", alpha=1.0)
+        # ELU as relu(x) + exp(min(x, 0)) - 1: ONNX Runtime has no float64 Elu kernel.
+        neg = node("Exp", [node("Min", [x, zero], f"neg_{i}")], f"exp_{i}")
+        x = node("Add", [node("Relu", [x], f"pos_{i}"), node("Sub", [neg, one], f"em1_{i}")],
+                 f"hidden_{i}")
     x = node("MatMul", [x, const("kernel_out", w["kernel_out"])], "dense_out")
     x = node("Add", [x, const("bias_out", w["bias_out"])], "z")
     x = node("Sigmoid", [x], "u")
@@ -88,7 +94,8 @@ def onnx_model(w: dict[str, np.ndarray]) -> Any:
     low, high = w["torque_min"], w["torque_max"]
     x = node("Mul", [x, const("torque_span", high - low)], "span_u")
     x = node("Add", [x, const("torque_min", low)], "raw_torques")
-    node("Clip", [x, "torque_min", const("torque_max", high)], "torques")
+    x = node("Clip", [x, "torque_min", const("torque_max", high)], "torques64")
+    node("Cast", [x], "torques", to=TensorProto.FLOAT)
     graph = helper.make_graph(
         nodes, "kamma_policy",
         [helper.make_tensor_value_info("obs", TensorProto.FLOAT, None)],

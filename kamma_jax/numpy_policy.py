@@ -17,8 +17,13 @@ import numpy as np
 
 
 def torques(w: dict[str, np.ndarray], obs: np.ndarray) -> np.ndarray:
-    """Wheel torques (..., 4) in N·m for observations (..., 6), from the exported arrays `w`."""
-    obs = np.asarray(obs, np.float32)
+    """Wheel torques (..., 4) in N·m for observations (..., 6), from the exported arrays `w`.
+
+    Computed in float64: near the std floor the normalised inputs reach thousands, where float32
+    rounding in another order than XLA's moves a torque by 1e-5 N·m; float64 stays within the
+    jitted policy's own float32 error of the exact function."""
+    w = {k: v.astype(np.float64) if v.dtype == np.float32 else v for k, v in w.items()}
+    obs = np.asarray(obs, np.float64)
     x = (obs - w["obs_mean"]) / w["obs_std"]
     fine = float(w.get("fine_inputs", 0.0))  # files exported before the field have none
     if fine > 0:
