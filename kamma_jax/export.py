@@ -9,9 +9,10 @@ writes to DIR:
     policy.npz    the same as arrays, for `kamma_jax.numpy_policy` (numpy only)
     policy.json   observation layout, units, wheel order, control rate, source run and agent
 
-The ONNX graph is built node by node from the weights with `onnx.helper` (MatMul, Add, Elu,
-Sigmoid, Mul, Clip): jax2onnx 0.17.1 pins orbax-checkpoint < 0.11.37, which conflicts with the
-project's orbax pin, and a 3-layer MLP needs no tracer.
+The ONNX graph is built node by node from the weights with `onnx.helper` (MatMul, Add, ELU from
+Relu / Min / Exp, Sigmoid, Mul, Clip; float64 inside, float32 in and out): jax2onnx 0.17.1 pins
+orbax-checkpoint < 0.11.37, which conflicts with the project's orbax pin, and a 3-layer MLP needs
+no tracer.
 """
 
 from __future__ import annotations
