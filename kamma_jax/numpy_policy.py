@@ -21,8 +21,8 @@ def torques(w: dict[str, np.ndarray], obs: np.ndarray) -> np.ndarray:
 
     Computed in float64: near the std floor the normalised inputs reach thousands, where float32
     rounding in another order than XLA's moves a torque by 1e-5 N·m; float64 stays within the
-    jitted policy's own float32 error of the exact function."""
-    w = {k: v.astype(np.float64) if v.dtype == np.float32 else v for k, v in w.items()}
+    jitted policy's own float32 error of the exact function (every operation meets the float64
+    observations, so numpy promotes the float32 weights)."""
     obs = np.asarray(obs, np.float64)
     x = (obs - w["obs_mean"]) / w["obs_std"]
     fine = float(w.get("fine_inputs", 0.0))  # files exported before the field have none

@@ -34,6 +34,7 @@ from kamma_jax.errors import UserError
 from kamma_jax.evaluate import _jsonable, episode_metrics, ramp_commands, rollout, run_ramp
 from kamma_jax.packs import LoadedRun, make_env
 from kamma_jax.rundir import RunDir, write_json, write_text
+from kamma_jax.stats import seed_means
 
 Setting = tuple[str, Any]
 FIXED = Randomization(enabled=True, mass_scale=(1.0, 1.0), friction_scale=(1.0, 1.0),
@@ -146,7 +147,7 @@ def summary(policy_err: np.ndarray, controller_err: np.ndarray) -> dict[str, flo
     mean over agents and commands (± std of the agents' means), the median and the worst agent,
     the Controller's mean, the ratio of the means, and how many agents are at or below the
     Controller (the per-seed reading a target like "on every seed" needs)."""
-    per_agent = np.asarray(policy_err, np.float64).mean(-1)
+    per_agent = seed_means(policy_err)
     ctrl = float(np.mean(controller_err))
     return {"policy_tracking_error": float(per_agent.mean()),
             "policy_tracking_error_std": float(per_agent.std()),
