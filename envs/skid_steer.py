@@ -95,7 +95,9 @@ class SkidSteerEnv(Env):
 
     With `randomization.enabled`, every reset draws per-env physics (`state.info["randomization"]`)
     and `step` simulates them; `info["torques"]` stays the commanded torques, `pipeline_state.ctrl`
-    holds what reached the wheels (gain and latency applied)."""
+    holds what reached the wheels (gain and latency applied). `info["privileged_obs"]` is the
+    observation without sensor noise (same layout as `obs`), for a critic trained in simulation
+    only (asymmetric actor-critic); a policy must never read it."""
 
     def __init__(self, robot: RobotParams | None = None, task: TaskParams | None = None,
                  randomization: Randomization | None = None, **kw):
@@ -170,6 +172,7 @@ class SkidSteerEnv(Env):
             info["randomization"] = sample(key, self.randomization)
         info["rng"] = rng
         obs = jnp.stack([command[0], command[1], command[0], command[1], zero, zero])
+        info["privileged_obs"] = obs
         return State(data, obs, zero, zero, metrics, info)
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -197,6 +200,7 @@ class SkidSteerEnv(Env):
         seen_speed = speed + noise_v * jax.random.normal(kv)
         seen_yaw = yaw_rate + noise_omega * jax.random.normal(kw)
         obs = observation(command, seen_speed, seen_yaw, info["speed"], info["yaw_rate"], dt)
+        privileged = observation(command, speed, yaw_rate, info["speed"], info["yaw_rate"], dt)
 
         steps = info["steps"] + 1
         xy = data.qpos[:2]
@@ -207,7 +211,8 @@ class SkidSteerEnv(Env):
         metrics = {**state.metrics, **terms, "speed": speed, "yaw_rate": yaw_rate,
                    "abs_e_v": jnp.abs(e_v), "terminated": terminated.astype(jnp.float32)}
         info = {**info, "speed": speed, "yaw_rate": yaw_rate, "torques": torques, "steps": steps,
-                "truncation": truncated.astype(jnp.float32), "rng": rng}
+                "truncation": truncated.astype(jnp.float32), "rng": rng,
+                "privileged_obs": privileged}
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done,
                              metrics=metrics, info=info)
 

@@ -18,6 +18,11 @@ and TD3 agents with or without LayerNorm, reward scaling or a bounded target sha
   the normalised state, in the actor loss: torques that chatter cost actor loss, while what is
   executed, stored and rewarded stays the learner's rule. Squared, where CAPS uses the norm,
   whose gradient is undefined at zero change. Compiled in only where some packed agent uses it.
+- `privileged_critic`: the critic (its Bellman error, target and the actor's -Q) sees the stored
+  `critic_obs` (the env's noise-free observation) where the actor sees the noisy `obs`:
+  asymmetric actor-critic (Pinto et al. 2018), so the value the actor climbs is that of the
+  Markov state instead of a noisy view of it. Both are normalised by the actor's statistics.
+  Compiled in only where the replay stores critic observations.
 - `lr_final`, `lr_horizon`: both learning rates follow a cosine from 1 to `lr_final` times their
   Adam value over `lr_horizon` critic updates (optax's `cosine_decay_schedule` with alpha =
   lr_final), applied as a factor on Adam's step, so the optimiser state is Adam's own.
@@ -82,6 +87,7 @@ class CoreParams:
     action_mask: jax.Array
     lr_final: jax.Array
     lr_horizon: jax.Array
+    privileged_critic: jax.Array
 
     @classmethod
     def from_config(cls, cfg: AgentConfig, action_mask: jax.Array, max_reward: float,
@@ -98,7 +104,7 @@ class CoreParams:
                    jnp.asarray(cfg.policy_delay if td3 else 1, jnp.int32), f(cfg.reward_scale),
                    f(q_max), f(cfg.actor_preact_penalty), f(cfg.smooth_temporal),
                    f(cfg.smooth_spatial), f(cfg.smooth_sigma), action_mask, f(cfg.lr_final),
-                   f(max(total_updates, 1)))
+                   f(max(total_updates, 1)), f(cfg.critic_privileged))
 
     def lr_factor(self, updates: jax.Array) -> jax.Array:
         """Learning-rate multiplier after `updates` critic updates: cosine from 1 to lr_final."""
@@ -140,23 +146,38 @@ class DDPG:
         z = self.actor.apply(params.actor, self.inputs(params.obs_norm, obs))
         return jax.nn.sigmoid(z)
 
+    def critic_inputs(self, norm: normalization.RunningNorm, own: jax.Array,
+                      critic_obs: jax.Array | None, hp: CoreParams) -> jax.Array:
+        """The critic's input: `own` (the actor's normalised input) or, for a privileged critic,
+        the raw `critic_obs` normalised alike."""
+        if critic_obs is None:
+            return own
+        return jnp.where(hp.privileged_critic > 0, self.inputs(norm, critic_obs), own)
+
     def q_value(self, agent: AgentState, obs: jax.Array, action: jax.Array,
-                hp: CoreParams) -> jax.Array:
-        """The online critic's Q(s, a) of raw observations (normalised here): the min of the two
-        heads with td3 (the pessimistic estimate TD3 bootstraps from), head 0 otherwise."""
-        q = self.critic.apply(agent.critic, self.inputs(agent.obs_norm, obs),
-                              action * hp.action_mask, hp.layernorm)
+                hp: CoreParams, critic_obs: jax.Array | None = None) -> jax.Array:
+        """The online critic's Q(s, a) of raw observations (normalised here; `critic_obs`: the
+        privileged critic's view of them): the min of the two heads with td3 (the pessimistic
+        estimate TD3 bootstraps from), head 0 otherwise."""
+        inputs = self.critic_inputs(agent.obs_norm, self.inputs(agent.obs_norm, obs), critic_obs,
+                                    hp)
+        q = self.critic.apply(agent.critic, inputs, action * hp.action_mask, hp.layernorm)
         return jnp.where(hp.td3 > 0, q.min(-1), q[..., 0])
 
     def _target(self, agent: AgentState, batch: Transition, next_obs: jax.Array, key: jax.Array,
-                hp: CoreParams, steps: jax.Array | None = None) -> jax.Array:
+                hp: CoreParams, steps: jax.Array | None = None,
+                next_critic: jax.Array | None = None) -> jax.Array:
         """y = s r + gamma (1 - terminal) Q'(s', mu'(s')), TD3's min and smoothing where on;
-        for n-step batches (`steps` rewards summed in r) gamma ** steps discounts Q'."""
+        for n-step batches (`steps` rewards summed in r) gamma ** steps discounts Q'.
+        `next_obs`: the target actor's input of s'; `next_critic`: the target critic's, where
+        it differs."""
         a_next = jax.nn.sigmoid(self.actor.apply(agent.target_actor, next_obs))
         eps = jnp.clip(hp.target_noise * jax.random.normal(key, a_next.shape),
                        -hp.target_noise_clip, hp.target_noise_clip)
         a_next = jnp.clip(a_next + eps, 0.0, 1.0) * hp.action_mask
-        q_next = self.critic.apply(agent.target_critic, next_obs, a_next, hp.layernorm)
+        q_next = self.critic.apply(agent.target_critic,
+                                   next_obs if next_critic is None else next_critic, a_next,
+                                   hp.layernorm)
         q_next = jnp.where(hp.td3 > 0, q_next.min(-1), q_next[..., 0])
         discount = hp.gamma if steps is None else hp.gamma ** steps
         y = hp.reward_scale * batch.reward + discount * (1.0 - batch.terminal) * q_next
@@ -169,9 +190,11 @@ class DDPG:
         return jnp.mean(jnp.sum((q - y[..., None]) ** 2, -1)), jnp.mean(q[..., 0])
 
     def actor_loss(self, actor: dict, critic: dict, obs: jax.Array, hp: CoreParams,
-                   next_obs: jax.Array | None = None, key: jax.Array | None = None) -> jax.Array:
+                   next_obs: jax.Array | None = None, key: jax.Array | None = None,
+                   critic_obs: jax.Array | None = None) -> jax.Array:
         """-Q_0(s, mu(s)) plus the pre-activation penalty and, where compiled in (`smoothing`),
-        the CAPS terms on `next_obs` and on noise drawn from `key`, averaged over the batch."""
+        the CAPS terms on `next_obs` and on noise drawn from `key`, averaged over the batch.
+        `critic_obs`: the critic's input of s where it differs from the actor's `obs`."""
         caps = self.smoothing and next_obs is not None and key is not None
         inputs = obs
         if caps:  # one actor pass over s, its successor and its noisy neighbour
@@ -180,7 +203,8 @@ class DDPG:
         z = self.actor.apply(actor, inputs)
         mu = jax.nn.sigmoid(z)
         n = obs.shape[0]
-        q = self.critic.apply(critic, obs, mu[:n] * hp.action_mask, hp.layernorm)[..., 0]
+        q = self.critic.apply(critic, obs if critic_obs is None else critic_obs,
+                              mu[:n] * hp.action_mask, hp.layernorm)[..., 0]
         per_slot = lambda x: jnp.mean(jnp.sum(x * hp.action_mask, -1) / jnp.sum(hp.action_mask))  # noqa: E731
         loss = -jnp.mean(q) + hp.preact_penalty * per_slot(z[:n] ** 2)
         if caps:
@@ -199,9 +223,11 @@ class DDPG:
         not due for any agent (`kamma_jax.trainer.actor_period`); its actor loss is NaN."""
         obs = self.inputs(agent.obs_norm, batch.obs)
         next_obs = self.inputs(agent.obs_norm, batch.next_obs)
-        y = self._target(agent, batch, next_obs, key, hp, steps)
+        c_obs = self.critic_inputs(agent.obs_norm, obs, batch.critic_obs, hp)
+        c_next = self.critic_inputs(agent.obs_norm, next_obs, batch.next_critic_obs, hp)
+        y = self._target(agent, batch, next_obs, key, hp, steps, c_next)
         (c_loss, q_mean), c_grad = jax.value_and_grad(self.critic_loss, has_aux=True)(
-            agent.critic, obs, batch, y, hp)
+            agent.critic, c_obs, batch, y, hp)
         c_upd, critic_opt = self.critic_tx.update(c_grad, agent.critic_opt, agent.critic)
         factor = hp.lr_factor(agent.updates)
         c_upd = _scaled(c_upd, factor)
@@ -211,18 +237,19 @@ class DDPG:
         if actor:
             after = next_obs if successor is None else self.inputs(agent.obs_norm, successor)
             new, a_loss = self._actor_step(new, obs, after, jax.random.fold_in(key, 1), hp,
-                                           agent.updates % hp.policy_delay == 0, factor)
+                                           agent.updates % hp.policy_delay == 0, factor, c_obs)
         return new, {"critic_loss": c_loss / hp.reward_scale**2, "actor_loss": a_loss,
                      "q_mean": q_mean / hp.reward_scale}
 
     def _actor_step(self, agent: AgentState, obs: jax.Array, next_obs: jax.Array,
-                    key: jax.Array, hp: CoreParams, now: jax.Array, factor: jax.Array
-                    ) -> tuple[AgentState, jax.Array]:
+                    key: jax.Array, hp: CoreParams, now: jax.Array, factor: jax.Array,
+                    critic_obs: jax.Array | None = None) -> tuple[AgentState, jax.Array]:
         """The actor step and soft target update, kept only where `now` (the TD3 delay);
         `factor`: the learning-rate factor of this update, the one the critic step used;
-        `next_obs`, `key`: the CAPS terms' successors and noise."""
+        `next_obs`, `key`: the CAPS terms' successors and noise; `critic_obs`: the critic's
+        input of the states, where it differs from the actor's."""
         a_loss, a_grad = jax.value_and_grad(self.actor_loss)(agent.actor, agent.critic, obs, hp,
-                                                              next_obs, key)
+                                                              next_obs, key, critic_obs)
         a_upd, actor_opt = self.actor_tx.update(a_grad, agent.actor_opt, agent.actor)
         actor = optax.apply_updates(agent.actor, _scaled(a_upd, factor))
         keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(now, n, o), new, old)  # noqa: E731

@@ -81,7 +81,8 @@ def build_pack(variants: list[Variant]) -> Pack:
     allocated = max(v.cfg.agent.replay_capacity for v in variants)
     env = make_env(base)
     trainer = Trainer(env, base, allocated, actor_period(v.cfg.agent for v in variants),
-                      any(v.cfg.agent.smoothing for v in variants))
+                      any(v.cfg.agent.smoothing for v in variants),
+                      any(v.cfg.agent.critic_privileged for v in variants))
     specs, labels = [], []
     for v in variants:
         for s in v.seeds:

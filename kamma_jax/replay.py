@@ -16,7 +16,9 @@ from flax import struct
 
 @struct.dataclass
 class Transition:
-    """One stored step; `terminal` stops bootstrapping, `truncated` is kept for the record."""
+    """One stored step; `terminal` stops bootstrapping, `truncated` is kept for the record.
+    `critic_obs`, `next_critic_obs`: what an asymmetric critic sees of the two states (the env's
+    noise-free observation); None stores nothing, and the critic sees `obs`, `next_obs`."""
 
     obs: jax.Array
     action: jax.Array
@@ -24,6 +26,8 @@ class Transition:
     next_obs: jax.Array
     terminal: jax.Array
     truncated: jax.Array
+    critic_obs: jax.Array | None = None
+    next_critic_obs: jax.Array | None = None
 
 
 @struct.dataclass
@@ -81,6 +85,9 @@ def sample_n(replay: Replay, key: jax.Array, batch_size: int, n: int, stride: in
     ret = jnp.sum(alive * gamma ** jnp.arange(n) * seq.reward, axis=1)
     last = jnp.sum(alive, axis=1).astype(jnp.int32) - 1
     rows = jnp.arange(batch_size)
-    out = Transition(seq.obs[:, 0], seq.action[:, 0], ret, seq.next_obs[rows, last],
-                     seq.terminal[rows, last], seq.truncated[rows, last])
+    first = lambda x: None if x is None else x[:, 0]  # noqa: E731
+    final = lambda x: None if x is None else x[rows, last]  # noqa: E731
+    out = Transition(first(seq.obs), first(seq.action), ret, final(seq.next_obs),
+                     final(seq.terminal), final(seq.truncated), first(seq.critic_obs),
+                     final(seq.next_critic_obs))
     return out, last + 1, seq.next_obs[:, 0]

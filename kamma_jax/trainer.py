@@ -56,6 +56,8 @@ class TrackingEnv(Protocol):
     """What the trainer needs of an environment (the brax `Env` API plus two methods).
 
     Actions are the four wheels' brax actions in [-1, 1]; `expert_action` returns the same.
+    A privileged critic (`agent.critic_privileged`) also reads `state.info["privileged_obs"]`,
+    the observation without sensor noise.
     """
 
     observation_size: int
@@ -161,11 +163,13 @@ class Trainer:
     """
 
     def __init__(self, env: TrackingEnv, cfg: ExperimentConfig, allocated: int | None = None,
-                 actor_period: int = 1, smoothing: bool | None = None):
+                 actor_period: int = 1, smoothing: bool | None = None,
+                 privileged: bool | None = None):
         """`actor_period`: a number that divides every packed agent's TD3 delay (1 for DDPG;
         `actor_period(configs)`); the actor step is compiled only into the updates it can be due
-        at, instead of computed at every update and discarded where not due. `smoothing`:
-        whether any packed agent uses the CAPS terms (None: cfg's own agent decides)."""
+        at, instead of computed at every update and discarded where not due. `smoothing`,
+        `privileged`: whether any packed agent uses the CAPS terms, a privileged critic (None:
+        cfg's own agent decides); the replay stores the critic's view only for the latter."""
         self.env, self.cfg = env, cfg
         self.num_envs = cfg.train.num_envs
         self.probe_pairs = cfg.probe.envs
@@ -174,6 +178,7 @@ class Trainer:
             raise ValueError(f"the trainer drives all four wheels; the env takes "
                              f"{env.action_size} action dimensions (build it with action_dim=4)")
         self.ddpg = DDPG(cfg.agent, env.observation_size, SLOTS, smoothing)
+        self.privileged = cfg.agent.critic_privileged if privileged is None else privileged
         self.allocated = allocated or cfg.agent.replay_capacity
         self.batch_size = cfg.agent.batch_size
         self.updates = cfg.agent.updates_per_step
@@ -253,8 +258,9 @@ class Trainer:
         env_state = self._reset_envs(spec, k_env, jnp.zeros((), jnp.int32), jnp.zeros(()),
                                      self.num_envs)
         obs_dim, act_dim = self.env.observation_size, SLOTS
+        view = jnp.zeros(obs_dim) if self.privileged else None
         example = replay.Transition(jnp.zeros(obs_dim), jnp.zeros(act_dim), jnp.zeros(()),
-                                    jnp.zeros(obs_dim), jnp.zeros(()), jnp.zeros(()))
+                                    jnp.zeros(obs_dim), jnp.zeros(()), jnp.zeros(()), view, view)
         buffer = replay.init(example, self.allocated, spec.capacity)
         zeros = jnp.zeros(self.num_envs)
         i0 = jnp.zeros((), jnp.int32)
@@ -263,11 +269,16 @@ class Trainer:
                           zeros, self._draw_noise(spec, k_noise),
                           handover.init(spec.schedule, probes))
 
+    def _critic_view(self, env_state: Any) -> jax.Array | None:
+        """The privileged critic's observation of the envs, or None where no agent has one."""
+        return env_state.info["privileged_obs"] if self.privileged else None
+
     def _iteration(self, spec: AgentSpec, ts: TrainState) -> tuple[TrainState, dict]:
         """Step every env once by the learner's rule, store, update, reset finished episodes."""
         key, k_noise, k_mask, k_reset, k_upd, k_sigma = jax.random.split(ts.key, 6)
         p = schedules.current(spec.schedule, ts.env_steps, ts.adaptive.p)
         obs = ts.env_state.obs
+        seen = self._critic_view(ts.env_state)
         norm = jax.tree.map(lambda n, o: jnp.where(spec.obs_norm > 0, n, o),
                             normalization.update(ts.agent.obs_norm, obs), ts.agent.obs_norm)
         agent0 = ts.agent.replace(obs_norm=norm)
@@ -276,8 +287,8 @@ class Trainer:
         u_agent = jnp.clip(noisy, 0.0, 1.0) * spec.action_mask
         u_expert = 0.5 * (jax.vmap(self.env.expert_action)(obs) + 1.0) @ spec.project
         # KAMMA-Q: the critic's verdict, expert against the noise-free learner (once trained).
-        q_expert = self.ddpg.q_value(agent0, obs, u_expert, spec.core)
-        q_learner = self.ddpg.q_value(agent0, obs, mu, spec.core)
+        q_expert = self.ddpg.q_value(agent0, obs, u_expert, spec.core, seen)
+        q_learner = self.ddpg.q_value(agent0, obs, mu, spec.core, seen)
         preferred = (q_expert > q_learner) | (ts.replay.size < self.learning_starts)
         u, expert_acts = learners.act(spec.rule, k_mask, p, u_agent, u_expert, preferred)
         nxt = jax.vmap(self.env.step)(ts.env_state, 2.0 * (u @ spec.embed) - 1.0)
@@ -288,7 +299,8 @@ class Trainer:
         r = learners.stored_reward(spec.rule, p, r_env, u, u_agent, u_expert)
         truncated = nxt.info["truncation"]
         terminal = nxt.done * (1.0 - truncated * spec.bootstrap_truncation)
-        buffer = replay.add(ts.replay, replay.Transition(obs, u, r, nxt.obs, terminal, truncated))
+        buffer = replay.add(ts.replay, replay.Transition(obs, u, r, nxt.obs, terminal, truncated,
+                                                         seen, self._critic_view(nxt)))
 
         def update(agent, k, actor):
             k_batch, k_target = jax.random.split(k)

@@ -267,6 +267,33 @@ def test_n_step_target_discounts_by_gamma_to_the_steps_summed():
     np.testing.assert_allclose(y, np.asarray(one) * 0.9 ** (np.asarray(steps) - 1.0), rtol=1e-5)
 
 
+def test_privileged_critic_learns_from_the_critic_view_and_the_actor_from_its_own():
+    cfg, ddpg, agent = _agent(critic_privileged=True, core="ddpg")
+    hp = CoreParams.from_config(cfg, jnp.ones(4), BONUS)
+    leaves = lambda t: np.concatenate([np.ravel(x) for x in jax.tree.leaves(t)])  # noqa: E731
+    k = jax.random.split(jax.random.PRNGKey(11), 3)
+    b = _batch()
+    views = b.replace(critic_obs=jax.random.normal(k[0], b.obs.shape),
+                      next_critic_obs=jax.random.normal(k[1], b.obs.shape))
+    key = jax.random.PRNGKey(0)
+    new = ddpg.update(agent, views, key, hp)[0]
+    # The critic regresses Q(critic_obs, a) on r + gamma Q'(next_critic_obs, mu'(next_obs)):
+    # another actor view of s (obs) leaves its step unchanged, another critic view does not.
+    other_obs = ddpg.update(agent, views.replace(obs=jax.random.normal(k[2], b.obs.shape)),
+                            key, hp)[0]
+    np.testing.assert_array_equal(leaves(other_obs.critic), leaves(new.critic))
+    assert not np.allclose(leaves(other_obs.actor), leaves(new.actor))
+    other_view = ddpg.update(agent, views.replace(critic_obs=b.obs), key, hp)[0]
+    assert not np.allclose(leaves(other_view.critic), leaves(new.critic))
+    # Views equal to the actor's make it the plain critic; a flag of 0 ignores stored views.
+    same = ddpg.update(agent, b.replace(critic_obs=b.obs, next_critic_obs=b.next_obs), key, hp)[0]
+    plain = ddpg.update(agent, b, key, hp.replace(privileged_critic=jnp.float32(0.0)))[0]
+    ignored = ddpg.update(agent, views, key, hp.replace(privileged_critic=jnp.float32(0.0)))[0]
+    for got in (same, ignored):
+        np.testing.assert_allclose(leaves(got.critic), leaves(plain.critic), rtol=1e-6, atol=1e-7)
+        np.testing.assert_allclose(leaves(got.actor), leaves(plain.actor), rtol=1e-6, atol=1e-7)
+
+
 def test_learning_rates_follow_the_cosine_anneal():
     # Cosine from 1 to lr_final = 0.1 over 100 updates: 0.1 + 0.9 (1 + cos(pi t / 100)) / 2.
     cfg, ddpg, agent = _agent(lr_final=0.1)

@@ -212,6 +212,20 @@ def test_observation_noise_changes_only_the_observation():
                                float(s.info["yaw_rate"]) ** 2, rtol=1e-4)
 
 
+def test_privileged_observation_is_the_noise_free_one():
+    from kamma_jax.envs import SkidSteerEnv
+
+    noisy = SkidSteerEnv(RobotParams(), TaskParams(obs_noise_v=0.2, obs_noise_omega=0.2))
+    s0 = noisy.reset_to(jax.random.PRNGKey(1), jnp.array([1.5, 0.3]))
+    np.testing.assert_array_equal(s0.info["privileged_obs"], s0.obs)  # at rest nothing is sensed
+    s = noisy.step(s0, jnp.full(4, 0.5))
+    v, w = float(s.info["speed"]), float(s.info["yaw_rate"])
+    dt = RobotParams().control_dt  # from rest: the acceleration is the first step's motion / dt
+    np.testing.assert_allclose(s.info["privileged_obs"], [1.5, 0.3, 1.5 - v, 0.3 - w, v / dt,
+                                                          w / dt], rtol=1e-5, atol=1e-6)
+    assert abs(float(s.obs[2]) - (1.5 - v)) > 1e-3 and abs(float(s.obs[3]) - (0.3 - w)) > 1e-3
+
+
 @pytest.mark.parametrize("field, value, message", [
     ("mass", 0.0, "robot.mass"), ("mass", -1.0, "robot.mass"),
     ("wheel_radius", 0.0, "robot.wheel_radius"), ("yaw_inertia", -1.0, "robot.yaw_inertia"),

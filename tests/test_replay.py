@@ -61,13 +61,15 @@ def test_terminal_and_truncation_are_stored_apart():
 
 def _episodes(n_iter, ends, capacity):
     """Two envs stepped `n_iter` times: item j = 2 t + env has obs j, reward j + 1, next_obs
-    100 + j; `ends` maps j to (terminal, truncated)."""
-    buf = replay.init(example(), allocated=capacity)
+    100 + j, critic views 200 + j and 300 + j; `ends` maps j to (terminal, truncated)."""
+    view = jnp.zeros(1)
+    buf = replay.init(example().replace(critic_obs=view, next_critic_obs=view), allocated=capacity)
     for t in range(n_iter):
         j = jnp.array([2.0 * t, 2.0 * t + 1])
         flags = jnp.array([ends.get(int(x), (0, 0)) for x in j], jnp.float32)
         buf = replay.add(buf, replay.Transition(j[:, None], j[:, None], j + 1, 100 + j[:, None],
-                                                flags[:, 0], flags[:, 1]))
+                                                flags[:, 0], flags[:, 1], 200 + j[:, None],
+                                                300 + j[:, None]))
     return buf
 
 
@@ -77,6 +79,9 @@ def _n_step_by_start(buf):
     out = {}
     for i, j in enumerate(np.asarray(batch.obs[:, 0]).astype(int)):
         assert float(successor[i, 0]) == 100 + j  # the start's own next_obs, for CAPS
+        # The critic's views (obs + 200, next_obs + 200) follow the start and the last step.
+        assert float(batch.critic_obs[i, 0]) == 200 + j
+        assert float(batch.next_critic_obs[i, 0]) == float(batch.next_obs[i, 0]) + 200
         out[j] = (float(batch.reward[i]), float(batch.next_obs[i, 0]), float(batch.terminal[i]),
                   float(batch.truncated[i]), int(steps[i]))
     return out

@@ -181,3 +181,25 @@ def test_policy_change_is_the_noise_free_actions_step_to_step_change(tiny_traine
     expected = np.mean(np.sum((mu_next - mu) ** 2, -1))  # KAMMA 4D: one slot per wheel
     assert expected > 0
     np.testing.assert_allclose(float(m["policy_change"]), expected, rtol=1e-5)
+
+
+def test_a_privileged_critic_pack_stores_the_noise_free_views_beside_the_noisy_ones(tiny_cfg):
+    noisy = C.override(tiny_cfg, ["task.obs_noise_v=0.2", "task.obs_noise_omega=0.2"])
+    asym = C.override(noisy, ["agent.critic_privileged=true"])
+    plain = build_pack([Variant("plain", noisy, (0,))])
+    assert plain.trainer.init(plain.specs).replay.data.critic_obs is None  # nothing stored
+    mixed = build_pack([Variant("plain", noisy, (0,)), Variant("asym", asym, (0,))])
+    np.testing.assert_array_equal(np.asarray(mixed.specs.core.privileged_critic), [0.0, 1.0])
+    spec = jax.tree.map(lambda x: x[1], mixed.specs)
+    one = jax.tree.map(lambda x: x[1], mixed.trainer.init(mixed.specs))
+    new, _ = jax.jit(mixed.trainer._iteration)(spec, one)
+    n = tiny_cfg.train.num_envs
+    data = jax.tree.map(lambda x: np.asarray(x[:n]), new.replay.data)
+    # From rest, both views of the first state are the command and its errors; after the step
+    # the critic's view is the true motion (info), the actor's the noisy one (std 0.2).
+    np.testing.assert_array_equal(data.critic_obs, data.obs)
+    command = np.asarray(new.env_state.info["command"])
+    speed, yaw = np.asarray(new.env_state.info["speed"]), np.asarray(new.env_state.info["yaw_rate"])
+    np.testing.assert_allclose(data.next_critic_obs[:, 2], command[:, 0] - speed, atol=1e-6)
+    np.testing.assert_allclose(data.next_critic_obs[:, 3], command[:, 1] - yaw, atol=1e-6)
+    assert np.all(np.abs(data.next_obs[:, 2:4] - data.next_critic_obs[:, 2:4]) > 1e-4)
