@@ -9,7 +9,8 @@
 # CAPS smoothness terms or a 5x pre-activation penalty (configs/grids/smooth.yaml, 40 agents;
 # smooth3: without the CAPS-1 row, 30 agents);
 # dr: issue 12's DR KAMMA-GV (its non-DR twin is gv); dr4d: DR KAMMA 4D (twin: anneal's kamma);
-# noise4d: KAMMA 4D with only DR's observation noise (5 agents, ~4.5 min); dr4d2x: dr4d with twice
+# noise4d: KAMMA 4D with only DR's observation noise, with and without the privileged critic (10
+# agents, one program, ~5 min); dr4d2x: dr4d with twice
 # the training episodes (is DR's nominal cost a budget the randomised task needs? ~8 min);
 # throughput, cone: the trainer at 64 vs 16 updates and the friction cones' cost; diagnosis:
 # issue 10's single-mechanism rows beside their thesis baseline (60 agents; diagnosis1 and
@@ -47,7 +48,7 @@ for s in $(cat $S/steps); do
     4dgvcos) grid 4dgvcos anneal --variants kamma kamma-gv-lrcos ;;
     dr) grid dr dr --variants kamma-gv-dr ;;
     dr4d) grid dr4d dr --variants kamma-dr ;;
-    noise4d) grid noise4d dr --variants kamma-noise-dr ;;
+    noise4d) grid noise4d dr --variants kamma-noise-dr kamma-noise-dr-asym ;;
     dr4d2x) grid dr4d2x dr --variants kamma-dr --episodes 10000 ;;
     throughput) step throughput python3 -m benchmarks.trainer_throughput --envs 256 --updates 64 16 \
       --iterations 20 --json $S/trainer_throughput.json ;;

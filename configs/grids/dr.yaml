@@ -30,5 +30,17 @@ variants:
       - "randomization.inertia_scale=[1, 1]"
       - "randomization.torque_gain=[1, 1]"
       - randomization.latency_prob=0
+  # The same with a critic that sees the noise-free observation (agent.critic_privileged): is
+  # the noise's cost the critic's noisy view of the state? Packs with kamma-noise-dr.
+  kamma-noise-dr-asym:
+    config: configs/dr/kamma.yaml
+    set:
+      - "randomization.mass_scale=[1, 1]"
+      - "randomization.friction_scale=[1, 1]"
+      - "randomization.damping_scale=[1, 1]"
+      - "randomization.inertia_scale=[1, 1]"
+      - "randomization.torque_gain=[1, 1]"
+      - randomization.latency_prob=0
+      - agent.critic_privileged=true
 tables:
-  dr: [kamma-gv, kamma-gv-dr, kamma-dr, kamma-noise-dr, controller]
+  dr: [kamma-gv, kamma-gv-dr, kamma-dr, kamma-noise-dr, kamma-noise-dr-asym, controller]
