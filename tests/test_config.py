@@ -137,6 +137,7 @@ def test_dr_presets_cover_the_robustness_suite():
     for f in sorted((ROOT / "configs" / "dr").glob("*.yaml")):
         r = C.load(f).randomization
         assert r.enabled
+        assert C.load(f).agent.critic_privileged, f.name  # results/small-cpu-asym-dr
         lo_hi = {"mass_scale": (0.8, 1.2), "friction_scale": (0.7 / 0.85, 1.0 / 0.85),
                  "damping_scale": (0.5, 2.0), "torque_gain": (0.9, 0.9)}
         for name, (lo, hi) in lo_hi.items():

@@ -15,6 +15,9 @@ set:
   # in results/small-cpu-dr-fine (docs/learning.md).
   - agent.fine_inputs=0
   - agent.smooth_temporal=0
+  # and with the plain critic (the DR presets' critic_privileged came later, 2026-12-18):
+  # kamma-noise-dr-asym turns it back on.
+  - agent.critic_privileged=false
   - train.checkpoint_every=1000000
   - train.checkpoint_replay=false
 variants:

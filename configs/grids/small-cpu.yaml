@@ -27,7 +27,8 @@ variants:
   default: configs/kamma.yaml
   thesis-gv: configs/thesis/kamma-gv.yaml
   default-gv: configs/kamma-gv.yaml
-  # Its own program (randomisation fixes compiled constants): the DR preset of issue 12.
+  # Its own program (randomisation fixes compiled constants): the DR preset of issue 12 (with
+  # the privileged critic since 2026-12-18; results stored before ran the plain critic).
   default-gv-dr: configs/dr/kamma-gv.yaml
 tables:
   small: [thesis, default, thesis-gv, default-gv, controller]
