@@ -189,10 +189,10 @@ class SkidSteerEnv(Env):
         info = state.info
         dt = self.robot.control_dt
         command = info["command"]
-        a_v = (speed - info["speed"]) / dt
-        a_omega = (yaw_rate - info["yaw_rate"]) / dt
-        e_v = command[0] - speed
-        e_omega = command[1] - yaw_rate
+        # The true motion's observation: the reward's errors and accelerations, and what a
+        # privileged critic sees.
+        privileged = observation(command, speed, yaw_rate, info["speed"], info["yaw_rate"], dt)
+        e_v, e_omega, a_v, a_omega = privileged[2:]
         terms = reward_terms(e_v, e_omega, a_v, a_omega, torques, self.task)
         reward = sum(terms.values())
 
@@ -200,7 +200,6 @@ class SkidSteerEnv(Env):
         seen_speed = speed + noise_v * jax.random.normal(kv)
         seen_yaw = yaw_rate + noise_omega * jax.random.normal(kw)
         obs = observation(command, seen_speed, seen_yaw, info["speed"], info["yaw_rate"], dt)
-        privileged = observation(command, speed, yaw_rate, info["speed"], info["yaw_rate"], dt)
 
         steps = info["steps"] + 1
         xy = data.qpos[:2]

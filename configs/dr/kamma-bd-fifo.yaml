@@ -1,7 +1,8 @@
 # KAMMA 4D, BD curriculum, replay 10000 on the project default core, trained under domain randomisation
 # (ranges cover the robustness suite of kamma_jax/robustness.py: mass +/-20 %, friction 0.7-1.0,
-# damping x0.5-x2, torque gain 0.9, observation noise, one step of latency). The critic sees the noise-free observation
-# (agent.critic_privileged: results/small-cpu-asym-dr, docs/learning.md).
+# damping x0.5-x2, torque gain 0.9, observation noise, one step of latency). The critic sees
+# the noise-free observation (agent.critic_privileged: results/small-cpu-asym-dr,
+# docs/learning.md).
 name: kamma-bd-fifo-dr
 description: KAMMA 4D, BD curriculum, replay 10000, domain randomisation
 task: {action_dim: 4}
