@@ -30,6 +30,14 @@ variants:
   # Its own program (randomisation fixes compiled constants): the DR preset of issue 12 (with
   # the privileged critic since 2026-12-18; results stored before ran the plain critic).
   default-gv-dr: configs/dr/kamma-gv.yaml
+  # The DR preset's roughness (one seed of five chatters with the privileged critic,
+  # results/small-cpu-asym-dr): three times the CAPS temporal weight, or the CAPS spatial term
+  # at the scale of the observation noise. Traced weights: both pack with default-gv-dr.
+  default-gv-dr-caps3: {config: configs/dr/kamma-gv.yaml, set: [agent.smooth_temporal=3.0]}
+  default-gv-dr-spatial:
+    config: configs/dr/kamma-gv.yaml
+    set: [agent.smooth_spatial=1.0, agent.smooth_sigma=0.1]
 tables:
   small: [thesis, default, thesis-gv, default-gv, controller]
   dr: [default-gv, default-gv-dr, controller]
+  drsmooth: [default-gv-dr, default-gv-dr-caps3, default-gv-dr-spatial, controller]
