@@ -81,8 +81,7 @@ class AgentConfig:
         "asymmetric actor-critic (Pinto et al. 2018): the critic sees the env's noise-free "
         "observation while the actor sees the noisy one; differs from false only with "
         "observation noise (task.obs_noise_*, randomization.noise_*). The replay stores both "
-        "views where a packed agent uses it; the critic's view has its own running "
-        "normaliser (docs/learning.md)", default=False)
+        "views where a packed agent uses it (docs/learning.md)", default=False)
     obs_norm: bool = _doc("normalise observations by running mean and std (kept in checkpoints "
                           "and in the saved policy)", default=True)
     fine_inputs: float = _doc(

@@ -21,11 +21,8 @@ and TD3 agents with or without LayerNorm, reward scaling or a bounded target sha
 - `privileged_critic`: the critic (its Bellman error, target and the actor's -Q) sees the stored
   `critic_obs` (the env's noise-free observation) where the actor sees the noisy `obs`:
   asymmetric actor-critic (Pinto et al. 2018), so the value the actor climbs is that of the
-  Markov state instead of a noisy view of it. The critic's view has its own running statistics
-  (`AgentState.critic_norm`; Brax normalises a privileged observation by its own as well):
-  sensor noise inflates the actor's std of e_omega and the accelerations 3-30x, which would
-  squash the true values the critic sees. Compiled in only where the replay stores critic
-  observations.
+  Markov state instead of a noisy view of it. Both are normalised by the actor's statistics.
+  Compiled in only where the replay stores critic observations.
 - `lr_final`, `lr_horizon`: both learning rates follow a cosine from 1 to `lr_final` times their
   Adam value over `lr_horizon` critic updates (optax's `cosine_decay_schedule` with alpha =
   lr_final), applied as a factor on Adam's step, so the optimiser state is Adam's own.
@@ -64,8 +61,6 @@ class AgentState:
     critic_opt: optax.OptState
     obs_norm: normalization.RunningNorm
     updates: jax.Array
-    critic_norm: normalization.RunningNorm | None = None
-    """Statistics of the privileged critic's view; None where no packed agent has one."""
 
     @property
     def policy_params(self) -> PolicyParams:
@@ -121,29 +116,26 @@ class DDPG:
     """Static pieces (modules, optimisers, critic count) of one agent configuration."""
 
     def __init__(self, cfg: AgentConfig, obs_dim: int, action_dim: int,
-                 smoothing: bool | None = None, privileged: bool | None = None):
-        """`smoothing`, `privileged`: compile the CAPS terms into the actor loss, keep the
-        privileged critic's normaliser (None: where cfg uses them; a pack passes whether any of
-        its agents does)."""
+                 smoothing: bool | None = None):
+        """`smoothing`: compile the CAPS terms into the actor loss (None: where cfg uses them;
+        a pack passes whether any of its agents does)."""
         self.obs_dim, self.action_dim = obs_dim, action_dim
         self.fine = float(cfg.fine_inputs)
         self.smoothing = cfg.smoothing if smoothing is None else smoothing
-        self.privileged = cfg.critic_privileged if privileged is None else privileged
         self.actor = Actor(tuple(cfg.hidden), action_dim)
         self.critic = Critic(tuple(cfg.hidden), cfg.critic_heads)
         self.actor_tx = optax.adam(cfg.actor_lr)
         self.critic_tx = optax.adam(cfg.critic_lr)
 
     def init(self, key: jax.Array) -> AgentState:
-        """Fresh networks; targets start as copies; identity normalisers."""
+        """Fresh networks; targets start as copies; identity normaliser."""
         ka, kc = jax.random.split(key)
         obs = jnp.zeros((1, normalization.input_dim(self.obs_dim, self.fine)))
         actor = self.actor.init(ka, obs)
         critic = self.critic.init(kc, obs, jnp.zeros((1, self.action_dim)))
         return AgentState(actor, critic, actor, critic, self.actor_tx.init(actor),
                           self.critic_tx.init(critic), normalization.init(self.obs_dim),
-                          jnp.zeros((), jnp.int32),
-                          normalization.init(self.obs_dim) if self.privileged else None)
+                          jnp.zeros((), jnp.int32))
 
     def inputs(self, norm: normalization.RunningNorm, obs: jax.Array) -> jax.Array:
         """The networks' input of raw observations (`normalization.features`)."""
@@ -154,20 +146,21 @@ class DDPG:
         z = self.actor.apply(params.actor, self.inputs(params.obs_norm, obs))
         return jax.nn.sigmoid(z)
 
-    def critic_inputs(self, agent: AgentState, own: jax.Array, critic_obs: jax.Array | None,
-                      hp: CoreParams) -> jax.Array:
+    def critic_inputs(self, norm: normalization.RunningNorm, own: jax.Array,
+                      critic_obs: jax.Array | None, hp: CoreParams) -> jax.Array:
         """The critic's input: `own` (the actor's normalised input) or, for a privileged critic,
-        the raw `critic_obs` normalised by the critic's statistics."""
+        the raw `critic_obs` normalised alike."""
         if critic_obs is None:
             return own
-        return jnp.where(hp.privileged_critic > 0, self.inputs(agent.critic_norm, critic_obs), own)
+        return jnp.where(hp.privileged_critic > 0, self.inputs(norm, critic_obs), own)
 
     def q_value(self, agent: AgentState, obs: jax.Array, action: jax.Array,
                 hp: CoreParams, critic_obs: jax.Array | None = None) -> jax.Array:
         """The online critic's Q(s, a) of raw observations (normalised here; `critic_obs`: the
         privileged critic's view of them): the min of the two heads with td3 (the pessimistic
         estimate TD3 bootstraps from), head 0 otherwise."""
-        inputs = self.critic_inputs(agent, self.inputs(agent.obs_norm, obs), critic_obs, hp)
+        inputs = self.critic_inputs(agent.obs_norm, self.inputs(agent.obs_norm, obs), critic_obs,
+                                    hp)
         q = self.critic.apply(agent.critic, inputs, action * hp.action_mask, hp.layernorm)
         return jnp.where(hp.td3 > 0, q.min(-1), q[..., 0])
 
@@ -230,8 +223,8 @@ class DDPG:
         not due for any agent (`kamma_jax.trainer.actor_period`); its actor loss is NaN."""
         obs = self.inputs(agent.obs_norm, batch.obs)
         next_obs = self.inputs(agent.obs_norm, batch.next_obs)
-        c_obs = self.critic_inputs(agent, obs, batch.critic_obs, hp)
-        c_next = self.critic_inputs(agent, next_obs, batch.next_critic_obs, hp)
+        c_obs = self.critic_inputs(agent.obs_norm, obs, batch.critic_obs, hp)
+        c_next = self.critic_inputs(agent.obs_norm, next_obs, batch.next_critic_obs, hp)
         y = self._target(agent, batch, next_obs, key, hp, steps, c_next)
         (c_loss, q_mean), c_grad = jax.value_and_grad(self.critic_loss, has_aux=True)(
             agent.critic, c_obs, batch, y, hp)

@@ -177,8 +177,8 @@ class Trainer:
         if env.action_size != 4:
             raise ValueError(f"the trainer drives all four wheels; the env takes "
                              f"{env.action_size} action dimensions (build it with action_dim=4)")
+        self.ddpg = DDPG(cfg.agent, env.observation_size, SLOTS, smoothing)
         self.privileged = cfg.agent.critic_privileged if privileged is None else privileged
-        self.ddpg = DDPG(cfg.agent, env.observation_size, SLOTS, smoothing, self.privileged)
         self.allocated = allocated or cfg.agent.replay_capacity
         self.batch_size = cfg.agent.batch_size
         self.updates = cfg.agent.updates_per_step
@@ -279,11 +279,9 @@ class Trainer:
         p = schedules.current(spec.schedule, ts.env_steps, ts.adaptive.p)
         obs = ts.env_state.obs
         seen = self._critic_view(ts.env_state)
-        fold = lambda norm, x: jax.tree.map(  # noqa: E731
-            lambda n, o: jnp.where(spec.obs_norm > 0, n, o), normalization.update(norm, x), norm)
-        agent0 = ts.agent.replace(obs_norm=fold(ts.agent.obs_norm, obs))
-        if seen is not None:
-            agent0 = agent0.replace(critic_norm=fold(ts.agent.critic_norm, seen))
+        norm = jax.tree.map(lambda n, o: jnp.where(spec.obs_norm > 0, n, o),
+                            normalization.update(ts.agent.obs_norm, obs), ts.agent.obs_norm)
+        agent0 = ts.agent.replace(obs_norm=norm)
         mu = self.ddpg.policy(agent0.policy_params, obs)
         noisy = mu + ts.env_noise[:, None] * jax.random.normal(k_noise, mu.shape)
         u_agent = jnp.clip(noisy, 0.0, 1.0) * spec.action_mask

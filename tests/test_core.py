@@ -294,25 +294,6 @@ def test_privileged_critic_learns_from_the_critic_view_and_the_actor_from_its_ow
         np.testing.assert_allclose(leaves(got.actor), leaves(plain.actor), rtol=1e-6, atol=1e-7)
 
 
-def test_privileged_critic_normalises_its_view_by_its_own_statistics():
-    cfg, ddpg, agent = _agent(critic_privileged=True, core="ddpg")
-    assert agent.critic_norm is not None and _agent()[2].critic_norm is None
-    hp = CoreParams.from_config(cfg, jnp.ones(4), BONUS)
-    leaves = lambda t: np.concatenate([np.ravel(x) for x in jax.tree.leaves(t)])  # noqa: E731
-    k = jax.random.split(jax.random.PRNGKey(12), 2)
-    b = _batch()
-    z, z_next = jax.random.normal(k[0], b.obs.shape), jax.random.normal(k[1], b.obs.shape)
-    # Views m + s z under critic statistics (m, s^2) normalise to z: the same critic step as
-    # views z under identity statistics, whatever the actor's statistics are.
-    m, s = jnp.array([1.0, -2.0, 0.5, 0.01, 3.0, -0.2]), jnp.array([0.3, 2.0, 0.5, 0.003, 4.0, 0.01])
-    stats = normalization.RunningNorm(m, s**2, jnp.float32(100.0))
-    key = jax.random.PRNGKey(0)
-    ref = ddpg.update(agent, b.replace(critic_obs=z, next_critic_obs=z_next), key, hp)[0]
-    got = ddpg.update(agent.replace(critic_norm=stats),
-                      b.replace(critic_obs=m + s * z, next_critic_obs=m + s * z_next), key, hp)[0]
-    np.testing.assert_allclose(leaves(got.critic), leaves(ref.critic), rtol=1e-5, atol=1e-6)
-
-
 def test_learning_rates_follow_the_cosine_anneal():
     # Cosine from 1 to lr_final = 0.1 over 100 updates: 0.1 + 0.9 (1 + cos(pi t / 100)) / 2.
     cfg, ddpg, agent = _agent(lr_final=0.1)

@@ -192,8 +192,7 @@ def test_a_privileged_critic_pack_stores_the_noise_free_views_beside_the_noisy_o
     np.testing.assert_array_equal(np.asarray(mixed.specs.core.privileged_critic), [0.0, 1.0])
     spec = jax.tree.map(lambda x: x[1], mixed.specs)
     one = jax.tree.map(lambda x: x[1], mixed.trainer.init(mixed.specs))
-    iteration = jax.jit(mixed.trainer._iteration)
-    new, _ = iteration(spec, one)
+    new, _ = jax.jit(mixed.trainer._iteration)(spec, one)
     n = tiny_cfg.train.num_envs
     data = jax.tree.map(lambda x: np.asarray(x[:n]), new.replay.data)
     # From rest, both views of the first state are the command and its errors; after the step
@@ -204,13 +203,3 @@ def test_a_privileged_critic_pack_stores_the_noise_free_views_beside_the_noisy_o
     np.testing.assert_allclose(data.next_critic_obs[:, 2], command[:, 0] - speed, atol=1e-6)
     np.testing.assert_allclose(data.next_critic_obs[:, 3], command[:, 1] - yaw, atol=1e-6)
     assert np.all(np.abs(data.next_obs[:, 2:4] - data.next_critic_obs[:, 2:4]) > 1e-4)
-    # Each view has its own running statistics: those of the states stored so far.
-    for _ in range(2):
-        new, _ = iteration(spec, new)
-    data = jax.tree.map(lambda x: np.asarray(x[:3 * n]), new.replay.data)
-    for norm, views in ((new.agent.obs_norm, data.obs), (new.agent.critic_norm, data.critic_obs)):
-        np.testing.assert_allclose(norm.mean, views.mean(0), rtol=1e-4, atol=1e-6)
-        np.testing.assert_allclose(norm.var, views.var(0), rtol=1e-3, atol=1e-6)
-    # Sensor noise of std 0.2 on v puts 0.2 / dt into the actor's a_v, not into the critic's.
-    dt = tiny_cfg.robot.control_dt
-    assert np.sqrt(new.agent.obs_norm.var[4]) > 0.5 * 0.2 / dt > np.sqrt(new.agent.critic_norm.var[4])
