@@ -69,7 +69,9 @@ def shift_name(settings: tuple[Setting, ...]) -> str:
 
 def robustness_suite(cfg: C.ExperimentConfig) -> list[Shift]:
     """Nominal, mass ±20 %, friction 0.7 and 1.0, wheel damping x0.5 and x2, torque gain 0.9,
-    observation noise, one step of action latency and a 0.5-2.5 m/s command ramp."""
+    observation noise, one step of action latency and a 0.5-2.5 m/s command ramp. The friction
+    rows equal nominal on the straight ramp: its wheels slide only below friction ~0.04
+    (envs/PHYSICS.md)."""
     r = cfg.robot
     return [Shift("nominal", ()),
             Shift("mass-20pct", (("robot.mass", 0.8 * r.mass),)),
