@@ -114,10 +114,10 @@ def load_grid(name_or_path: str, seeds: int | None = None, episodes: int | None 
                                  + [f"name={n}"])
     tables = {t: [v for v in vs if v in variants or v == CONTROLLER]
               for t, vs in raw.get("tables", {"all": names}).items()}
-    # A table of the Controller alone, or with the rows of an earlier one, says nothing new.
+    # A table of the Controller alone, or of rows all in an earlier one, says nothing new.
     kept: dict[str, list[str]] = {}
     for t, vs in tables.items():
-        if any(v != CONTROLLER for v in vs) and vs not in kept.values():
+        if any(v != CONTROLLER for v in vs) and not any(set(vs) <= set(k) for k in kept.values()):
             kept[t] = vs
     return Grid(raw.get("name", path.stem), variants, tuple(range(first, first + n_seeds)), kept,
                 variant_seeds)

@@ -170,14 +170,18 @@ def test_a_grid_run_on_some_variants_keeps_only_the_tables_that_say_something_ne
     from kamma_jax.grid import load_grid
 
     # configs/grids/small-cpu.yaml: small = [thesis, default, thesis-gv, default-gv, controller],
-    # dr = [default-gv, default-gv-dr, controller]. With default-gv alone both come down to
-    # [default-gv, controller]: one table. With default alone dr is the Controller's: none.
+    # dr = [default-gv, default-gv-dr, controller], drsmooth = [default-gv-dr, its two CAPS rows,
+    # controller]. With default-gv alone both come down to [default-gv, controller]: one table.
+    # With default alone dr is the Controller's: none. With the DR row, drsmooth's one learner
+    # row is already in dr: no third table; with the CAPS rows alone, drsmooth only.
     assert load_grid("small-cpu", only=["default-gv"]).tables == {"small": ["default-gv",
                                                                             "controller"]}
     assert load_grid("small-cpu", only=["default"]).tables == {"small": ["default", "controller"]}
     both = load_grid("small-cpu", only=["default-gv", "default-gv-dr"]).tables
     assert both == {"small": ["default-gv", "controller"],
                     "dr": ["default-gv", "default-gv-dr", "controller"]}
+    caps = ["default-gv-dr-caps3", "default-gv-dr-spatial"]
+    assert load_grid("small-cpu", only=caps).tables == {"drsmooth": [*caps, "controller"]}
 
 
 def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
@@ -191,12 +195,14 @@ def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
     # Their files say every row shares one compiled program (agent.critics=2 everywhere) but the
     # diagnosis rows that change array shapes (3-step returns, 64 updates, batch 2048, fine
     # inputs), the small grid's default rows (fine inputs widen the networks' input beside the
-    # thesis rows) and its domain-randomised row; the anneal grid's rates and the smooth grid's
+    # thesis rows) and its domain-randomised rows; the anneal grid's rates and the smooth grid's
     # CAPS weights are traced (one program each).
     shaped = [["default-upd64"], ["default-batch2048"], ["default-nstep3"],
               ["project-default", "project-default-gv"]]
     for name, agents, own in (("diagnosis", 23 * 5 + 4 * 10, shaped),
-                              ("small-cpu", 5 * 5, [["default", "default-gv"], ["default-gv-dr"]]),
+                              ("small-cpu", 7 * 5, [["default", "default-gv"],
+                                                    ["default-gv-dr", "default-gv-dr-caps3",
+                                                     "default-gv-dr-spatial"]]),
                               ("anneal", 3 * 10, []), ("smooth", 4 * 10, []),
                               ("smooth-q", 2 * 5, [])):
         grid = load_grid(name)
