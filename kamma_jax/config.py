@@ -184,7 +184,8 @@ class ScheduleConfig:
         "clock: p_t follows `kind` over decay_steps (the thesis); performance: p starts at p_max "
         "and moves by p_step at each probe decision (handover_ratio, takeback_ratio; needs "
         "probe.envs > 0; docs/adaptive.md); earliest: the lower of the two, so the expert "
-        "leaves by the clock at the latest and sooner once the learner beats it",
+        "leaves by the clock at the latest and sooner once the learner beats it (a decision "
+        "moves the p acted on)",
         default="clock")
     p_max: float = _doc(
         "performance: highest p and its start. Below 1, because at p = 1 KAMMA stores zero "
@@ -230,7 +231,8 @@ class CurriculumConfig:
         "clock: GV widens and BD drifts over horizon_steps (the thesis); performance: they "
         "advance by level_step at each probe decision the learner passes (advance_ratio; needs "
         "probe.envs > 0 and kind gv or bd; docs/adaptive.md); earliest: the further of the two, "
-        "so the curriculum is complete by the clock at the latest", default="clock")
+        "so the curriculum is complete by the clock at the latest (a decision moves the "
+        "progress acted on)", default="clock")
     level_step: float = _doc(
         "performance: progress added per passed decision (0: narrowest / modes together, 1: "
         "widest / modes at v_low and v_high)", default=0.1)

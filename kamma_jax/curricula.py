@@ -73,13 +73,25 @@ def bd_means(cur: Curriculum, step: jax.Array,
     return centre - half, centre + half
 
 
+def acted_progress(cur: Curriculum, step: jax.Array,
+                   level: jax.Array | float = 0.0) -> jax.Array:
+    """The progress the curriculum acts on at `step` (and `level`): BD's drift, GV's widening,
+    1 for uniform commands."""
+    return jnp.where(cur.kind == 2, _bd_progress(cur, step, level),
+                     jnp.where(cur.kind == 1, progress(cur, step, level), 1.0))
+
+
 def state(cur: Curriculum, step: jax.Array, level: jax.Array | float = 0.0) -> dict[str, jax.Array]:
     """What the curriculum is doing at `step` (and `level`), for logs."""
     lo, hi = bd_means(cur, step, level)
-    bd = _bd_progress(cur, step, level)
     return {"curriculum_sigma": gv_sigma(cur, step, level), "curriculum_mu_lo": lo,
-            "curriculum_mu_hi": hi, "curriculum_progress": jnp.where(
-                cur.kind == 2, bd, jnp.where(cur.kind == 1, progress(cur, step, level), 1.0))}
+            "curriculum_mu_hi": hi, "curriculum_progress": acted_progress(cur, step, level)}
+
+
+def decision_base(cur: Curriculum, step: jax.Array, level: jax.Array) -> jax.Array:
+    """The level a trigger decision moves: the triggered level, or under 'earliest' the
+    progress acted on (the further of clock and level), so a pass moves past the clock."""
+    return jnp.where(cur.trigger == 2, acted_progress(cur, step, level), level)
 
 
 def triggered_level(cur: Curriculum, level: jax.Array, decide: jax.Array,

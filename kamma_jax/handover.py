@@ -95,18 +95,21 @@ def probe_episodes(probes: Probes, abs_e_learner: jax.Array, abs_e_controller: j
 
 
 def decide(state: Adaptive, schedule: schedules.Schedule, cur: curricula.Curriculum,
-           window: jax.Array, finished: jax.Array, mean_learner: jax.Array,
+           window: jax.Array, step: jax.Array, finished: jax.Array, mean_learner: jax.Array,
            mean_controller: jax.Array) -> tuple[Adaptive, jax.Array]:
     """Add the finished probe episodes; once `window` have accumulated, one decision of both
-    triggers on their means, and the accumulators restart. Also returns whether it decided."""
+    triggers on their means (moving what acts at env step `step` under 'earliest'), and the
+    accumulators restart. Also returns whether it decided."""
     count = state.count + finished.sum().astype(jnp.int32)
     s_l = state.sum_learner + jnp.sum(jnp.where(finished, mean_learner, 0.0))
     s_c = state.sum_controller + jnp.sum(jnp.where(finished, mean_controller, 0.0))
     now = count >= window
     n = jnp.maximum(count, 1).astype(jnp.float32)
     learner, controller = s_l / n, s_c / n
-    p = schedules.triggered_step(schedule, state.p, now, learner, controller)
-    level = curricula.triggered_level(cur, state.level, now, learner, controller)
+    p = schedules.triggered_step(schedule, schedules.decision_base(schedule, step, state.p), now,
+                                 learner, controller)
+    level = curricula.triggered_level(cur, curricula.decision_base(cur, step, state.level), now,
+                                      learner, controller)
     zero = jnp.zeros(())
     return state.replace(p=p, level=level, sum_learner=jnp.where(now, zero, s_l),
                          sum_controller=jnp.where(now, zero, s_c),

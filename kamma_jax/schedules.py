@@ -49,6 +49,12 @@ def current(schedule: Schedule, step: jax.Array, p_adaptive: jax.Array) -> jax.A
                       jnp.minimum(clock, p_adaptive))
 
 
+def decision_base(schedule: Schedule, step: jax.Array, p_triggered: jax.Array) -> jax.Array:
+    """The p a trigger decision moves: the triggered p, or under 'earliest' the p acted on, so a
+    learner that passes late steps p below the clock's, not down a track still near p_max."""
+    return jnp.where(schedule.trigger == 2, current(schedule, step, p_triggered), p_triggered)
+
+
 def floor(schedule: Schedule) -> jax.Array:
     """The p at which the expert counts as handed over: 0 on the clock, else p_min."""
     return jnp.where(schedule.trigger == 0, 0.0, schedule.p_min)

@@ -244,8 +244,8 @@ class Trainer:
         probes = probes.replace(learner=_select_rows(restart, fresh, learner),
                                 controller=_select_rows(restart, fresh, controller))
         adaptive, decided = handover.decide(adaptive.replace(probes=probes), spec.schedule,
-                                            spec.curriculum, spec.probe_window, finished, mean_l,
-                                            mean_c)
+                                            spec.curriculum, spec.probe_window, step, finished,
+                                            mean_l, mean_c)
         metrics = {"probe_episodes_finished": finished.sum(),
                    "probe_error_learner_sum": jnp.sum(jnp.where(finished, mean_l, 0.0)),
                    "probe_error_controller_sum": jnp.sum(jnp.where(finished, mean_c, 0.0)),

@@ -67,20 +67,45 @@ def test_earliest_takes_the_lower_p_and_the_further_curriculum():
 def test_decisions_wait_for_the_window_and_average_its_episodes():
     s, cur = Schedule.from_config(PERF), Curriculum.from_config(CurriculumConfig(kind="gv"))
     state = handover.init(s, None)
-    window = jnp.asarray(3, jnp.int32)
+    window, step = jnp.asarray(3, jnp.int32), jnp.asarray(0)
     # Two episodes: learner 0.1 and 0.4, Controller 0.2 and 0.2; too few to decide.
-    state, now = handover.decide(state, s, cur, window, jnp.array([True, True, False]),
+    state, now = handover.decide(state, s, cur, window, step, jnp.array([True, True, False]),
                                  jnp.array([0.1, 0.4, 9.0]), jnp.array([0.2, 0.2, 9.0]))
     assert not bool(now) and int(state.count) == 2 and float(state.p) == 0.75
     # A third: learner mean (0.1 + 0.4 + 0.25) / 3 = 0.25 vs 0.2: ratio 1.25, no move.
-    state, now = handover.decide(state, s, cur, window, jnp.array([False, True, False]),
+    state, now = handover.decide(state, s, cur, window, step, jnp.array([False, True, False]),
                                  jnp.array([9.0, 0.25, 9.0]), jnp.array([9.0, 0.2, 9.0]))
     assert bool(now) and float(state.p) == 0.75 and int(state.count) == 0
     assert float(state.sum_learner) == 0.0 and float(state.sum_controller) == 0.0
     # Three at once, learner 0.1 each vs 0.2: ahead, one step down.
-    state, now = handover.decide(state, s, cur, window, jnp.ones(3, bool), jnp.full(3, 0.1),
+    state, now = handover.decide(state, s, cur, window, step, jnp.ones(3, bool), jnp.full(3, 0.1),
                                  jnp.full(3, 0.2))
     assert bool(now) and float(state.p) == 0.5
+
+
+def test_earliest_decisions_move_the_p_and_progress_that_act():
+    # decay 100: clock p 0.7 at step 30. Ahead: earliest steps from the acted 0.7 to 0.45, the
+    # pure trigger from its own 0.75 to 0.5; behind: earliest rises to p_max 0.75, which the
+    # clock's 0.7 still caps.
+    early = Schedule.from_config(dataclasses.replace(PERF, trigger="earliest", decay_steps=100))
+    perf = Schedule.from_config(dataclasses.replace(PERF, decay_steps=100))
+    cur = Curriculum.from_config(CurriculumConfig(kind="gv", trigger="earliest", horizon_steps=1000,
+                                                  level_step=0.25, advance_ratio=1.0))
+    step = jnp.asarray(30)
+    for s, err_l, p_expected in [(early, 0.1, 0.45), (perf, 0.1, 0.5), (early, 0.9, 0.75)]:
+        state, now = handover.decide(handover.init(s, None), s, cur, jnp.asarray(1, jnp.int32),
+                                     step, jnp.ones(1, bool), jnp.full(1, err_l),
+                                     jnp.full(1, 0.2))
+        assert bool(now) and float(state.p) == pytest.approx(p_expected)
+    assert float(current(early, step, state.p)) == pytest.approx(0.7)
+    # Curriculum clock progress 0.6 at step 600 of 1000; a pass moves the level to 0.85, not
+    # from its own 0 to 0.25 (sigma then 0.05 + 0.45 x 0.85).
+    state, _ = handover.decide(handover.init(early, None), early, cur, jnp.asarray(1, jnp.int32),
+                               jnp.asarray(600), jnp.ones(1, bool), jnp.full(1, 0.1),
+                               jnp.full(1, 0.2))
+    assert float(state.level) == pytest.approx(0.85)
+    np.testing.assert_allclose(float(gv_sigma(cur, jnp.asarray(600), state.level)), 0.4325,
+                               rtol=1e-6)
 
 
 def test_probe_pairs_start_staggered_and_report_paired_means():
