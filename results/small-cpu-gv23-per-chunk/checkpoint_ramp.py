@@ -1,0 +1,43 @@
+"""Ramp tracking error of the noise-free policy at every chunk checkpoint of a one-agent run:
+whether the final snapshot is typical of the policy late in training.
+
+    python results/small-cpu-gv23-per-chunk/checkpoint_ramp.py RUN_DIR
+"""
+
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from kamma_jax import checkpointing, evaluate, packs
+from kamma_jax.rundir import RunDir, read_variants
+
+COMMANDS = jnp.asarray(np.linspace(1.0, 2.0, 11), jnp.float32)
+SATURATED_NM = 2.95
+
+
+def main(run_dir: str) -> None:
+    run = RunDir(run_dir)
+    pack = packs.build_pack(read_variants(run))
+    mngr = checkpointing.manager(run.checkpoints, 100)
+    template = pack.trainer.init(pack.specs)
+
+    @jax.jit
+    def ramp(params, specs):
+        p, s = jax.tree.map(lambda x: x[0], (params, specs))
+        ep = evaluate.rollout(pack.env, lambda o: pack.trainer.deterministic_action(p, s, o),
+                              COMMANDS, pack.cfg.robot.episode_steps)
+        return ep.speed, ep.torques
+
+    print("| chunk | ramp TE (11 commands), m/s | mean torque, N m | share of torques at the limit |")
+    print("|---|---|---|---|")
+    for step in sorted(mngr.all_steps()):
+        speed, torques = map(np.asarray, ramp(checkpointing.restore(mngr, step, template)
+                                              .agent.policy_params, pack.specs))
+        te = np.abs(np.asarray(COMMANDS)[:, None] - speed).mean()
+        print(f"| {step} | {te:.3f} | {torques.mean():.2f} | {(torques > SATURATED_NM).mean():.2f} |")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1])
