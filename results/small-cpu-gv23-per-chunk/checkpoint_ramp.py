@@ -13,7 +13,7 @@ import numpy as np
 from kamma_jax import checkpointing, evaluate, packs
 from kamma_jax.rundir import RunDir, read_variants
 
-COMMANDS = jnp.asarray(np.linspace(1.0, 2.0, 11), jnp.float32)
+COMMANDS = jnp.asarray(evaluate.ramp_commands((1.0, 2.0, 11)), jnp.float32)
 SATURATED_NM = 2.95
 
 
@@ -26,16 +26,15 @@ def main(run_dir: str) -> None:
     @jax.jit
     def ramp(params, specs):
         p, s = jax.tree.map(lambda x: x[0], (params, specs))
-        ep = evaluate.rollout(pack.env, lambda o: pack.trainer.deterministic_action(p, s, o),
-                              COMMANDS, pack.cfg.robot.episode_steps)
-        return ep.speed, ep.torques
+        return evaluate.rollout(pack.env, lambda o: pack.trainer.deterministic_action(p, s, o),
+                                COMMANDS, pack.cfg.robot.episode_steps)
 
     print("| chunk | ramp TE (11 commands), m/s | mean torque, N m | share of torques at the limit |")
     print("|---|---|---|---|")
     for step in sorted(mngr.all_steps()):
-        speed, torques = map(np.asarray, ramp(checkpointing.restore(mngr, step, template)
-                                              .agent.policy_params, pack.specs))
-        te = np.abs(np.asarray(COMMANDS)[:, None] - speed).mean()
+        ep = ramp(checkpointing.restore(mngr, step, template).agent.policy_params, pack.specs)
+        te = evaluate.episode_metrics(ep, COMMANDS, pack.env.dt)["tracking_error"].mean()
+        torques = np.asarray(ep.torques)
         print(f"| {step} | {te:.3f} | {torques.mean():.2f} | {(torques > SATURATED_NM).mean():.2f} |")
 
 
