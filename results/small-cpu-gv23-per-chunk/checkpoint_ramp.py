@@ -14,7 +14,8 @@ from kamma_jax import checkpointing, evaluate, packs
 from kamma_jax.rundir import RunDir, read_variants
 
 COMMANDS = jnp.asarray(evaluate.ramp_commands((1.0, 2.0, 11)), jnp.float32)
-SATURATED_NM = 2.95
+AT_LIMIT_NM = 0.05
+"""How close to robot.torque_max a torque counts as at the limit."""
 
 
 def main(run_dir: str) -> None:
@@ -22,6 +23,7 @@ def main(run_dir: str) -> None:
     pack = packs.build_pack(read_variants(run))
     mngr = checkpointing.manager(run.checkpoints, 100)
     template = pack.trainer.init(pack.specs)
+    limit = pack.cfg.robot.torque_max - AT_LIMIT_NM
 
     @jax.jit
     def ramp(params, specs):
@@ -35,7 +37,7 @@ def main(run_dir: str) -> None:
         ep = ramp(checkpointing.restore(mngr, step, template).agent.policy_params, pack.specs)
         te = evaluate.episode_metrics(ep, COMMANDS, pack.env.dt)["tracking_error"].mean()
         torques = np.asarray(ep.torques)
-        print(f"| {step} | {te:.3f} | {torques.mean():.2f} | {(torques > SATURATED_NM).mean():.2f} |")
+        print(f"| {step} | {te:.3f} | {torques.mean():.2f} | {(torques > limit).mean():.2f} |")
 
 
 if __name__ == "__main__":
