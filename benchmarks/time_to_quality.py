@@ -258,7 +258,7 @@ def train_ours(cfg: C.ExperimentConfig, seeds: list[int], new_run: Callable[[int
             compile_s = time.perf_counter() - t0
         run.compile_s = compile_s
         clock, steps = 0.0, 0
-        while not run.offer(clock, steps, state.agent.policy_params):
+        while not run.offer(clock, steps, state.agent.shipped_params):
             t0 = time.perf_counter()
             state, summary = compiled(state, specs)
             steps = int(jax.device_get(summary["env_steps"])[0])

@@ -125,6 +125,11 @@ class AgentConfig:
         "its action above the learner's, Q(s, a_exp) > Q(s, mu(s)) (Nair et al. 2018), Q the min "
         "of the critic heads with td3; off before the first update. kamma / kamma-il only "
         "(docs/adaptive.md)", default=False)
+    policy_average_steps: int = _doc(
+        "ship an exponential moving average of the actor weights over about this many training "
+        "iterations (env steps of each env) instead of the last actor; the average only is "
+        "shipped, acting and learning use the online actor (docs/learning.md, late collapse). "
+        "0 ships the last actor (SPEC §5)", default=0)
 
     @property
     def smoothing(self) -> bool:
@@ -145,6 +150,10 @@ class AgentConfig:
                              f"{self.algo!r} has none (use {' or '.join(MASKED_ALGOS)})")
         _positive("agent", self, "actor_lr critic_lr batch_size replay_capacity tau gamma "
                   "updates_per_step n_step learning_starts reward_scale policy_delay")
+        if (not isinstance(self.policy_average_steps, int) or isinstance(
+                self.policy_average_steps, bool) or self.policy_average_steps < 0):
+            raise ValueError(f"agent.policy_average_steps must be an integer >= 0 (0 ships the "
+                             f"last actor), got {self.policy_average_steps!r}")
         if self.critics not in (0, 1, 2):
             raise ValueError(f"agent.critics must be 0 (auto), 1 or 2, got {self.critics!r}")
         if self.core == "td3" and self.critics == 1:

@@ -26,6 +26,11 @@ and TD3 agents with or without LayerNorm, reward scaling or a bounded target sha
 - `lr_final`, `lr_horizon`: both learning rates follow a cosine from 1 to `lr_final` times their
   Adam value over `lr_horizon` critic updates (optax's `cosine_decay_schedule` with alpha =
   lr_final), applied as a factor on Adam's step, so the optimiser state is Adam's own.
+- `average_rate`: the shipped policy (`AgentState.shipped_params`) is an exponential moving
+  average of the actor weights with this rate per training iteration, debiased as TensorFlow's
+  `ExponentialMovingAverage(num_updates=...)` is: the rate is max(average_rate, 1/n) after n
+  iterations with updates, so the average starts at the first trained actor, not at its random
+  initialisation. 0 ships the online actor. Acting, targets and probes use the online actor.
 """
 
 from __future__ import annotations
@@ -61,10 +66,18 @@ class AgentState:
     critic_opt: optax.OptState
     obs_norm: normalization.RunningNorm
     updates: jax.Array
+    average_actor: dict
 
     @property
     def policy_params(self) -> PolicyParams:
+        """The online actor: what acts during training."""
         return PolicyParams(self.actor, self.obs_norm)
+
+    @property
+    def shipped_params(self) -> PolicyParams:
+        """The policy a run saves and evaluates: the averaged actor (the online one where
+        averaging is off, `CoreParams.average_rate` 0)."""
+        return PolicyParams(self.average_actor, self.obs_norm)
 
 
 @struct.dataclass
@@ -88,6 +101,7 @@ class CoreParams:
     lr_final: jax.Array
     lr_horizon: jax.Array
     privileged_critic: jax.Array
+    average_rate: jax.Array
 
     @classmethod
     def from_config(cls, cfg: AgentConfig, action_mask: jax.Array, max_reward: float,
@@ -104,7 +118,8 @@ class CoreParams:
                    jnp.asarray(cfg.policy_delay if td3 else 1, jnp.int32), f(cfg.reward_scale),
                    f(q_max), f(cfg.actor_preact_penalty), f(cfg.smooth_temporal),
                    f(cfg.smooth_spatial), f(cfg.smooth_sigma), action_mask, f(cfg.lr_final),
-                   f(max(total_updates, 1)), f(cfg.critic_privileged))
+                   f(max(total_updates, 1)), f(cfg.critic_privileged),
+                   f(1.0 / cfg.policy_average_steps if cfg.policy_average_steps else 0.0))
 
     def lr_factor(self, updates: jax.Array) -> jax.Array:
         """Learning-rate multiplier after `updates` critic updates: cosine from 1 to lr_final."""
@@ -135,7 +150,17 @@ class DDPG:
         critic = self.critic.init(kc, obs, jnp.zeros((1, self.action_dim)))
         return AgentState(actor, critic, actor, critic, self.actor_tx.init(actor),
                           self.critic_tx.init(critic), normalization.init(self.obs_dim),
-                          jnp.zeros((), jnp.int32))
+                          jnp.zeros((), jnp.int32), actor)
+
+    @staticmethod
+    def average(agent: AgentState, hp: CoreParams, iterations: jax.Array) -> AgentState:
+        """Fold the online actor into the shipped average after `iterations` (>= 1) training
+        iterations with updates; before any (0) the average is the online actor."""
+        n = jnp.maximum(iterations.astype(jnp.float32), 1.0)
+        rate = jnp.where(hp.average_rate > 0, jnp.maximum(hp.average_rate, 1.0 / n), 1.0)
+        mixed = optax.incremental_update(agent.actor, agent.average_actor, rate)
+        return agent.replace(average_actor=jax.tree.map(
+            lambda m, a: jnp.where(rate >= 1.0, a, m), mixed, agent.actor))
 
     def inputs(self, norm: normalization.RunningNorm, obs: jax.Array) -> jax.Array:
         """The networks' input of raw observations (`normalization.features`)."""

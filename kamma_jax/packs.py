@@ -138,7 +138,7 @@ def restore_policy(run: RunDir, pack: Pack) -> Any:
     if not run.policy.is_dir():
         raise UserError(f"{run.root} has no saved policy yet (it is written when training "
                         f"ends); finish the run with python train.py --resume {run.root}")
-    template = jax.eval_shape(pack.trainer.init, pack.specs).agent.policy_params
+    template = jax.eval_shape(pack.trainer.init, pack.specs).agent.shipped_params
     try:
         return ocp.StandardCheckpointer().restore(run.policy.absolute(), template)
     except Exception as err:  # orbax raises many types for unreadable files
@@ -162,7 +162,8 @@ def load_run(run_dir: str | Path) -> LoadedRun:
         iterations = int(json.loads(run.summary.read_text())["iterations"])
     else:
         mngr = checkpointing.manager(run.checkpoints, pack.cfg.train.keep_checkpoints)
-        params = checkpointing.restore(mngr, step, pack.trainer.init(pack.specs)).agent.policy_params
+        params = checkpointing.restore(mngr, step,
+                                       pack.trainer.init(pack.specs)).agent.shipped_params
         iterations = step * pack.cfg.chunk_iterations
     return LoadedRun(pack.cfg, pack.env, pack.trainer, pack.specs, pack.labels, params, metrics,
                      iterations)

@@ -235,7 +235,7 @@ def _train(variants: list[Variant], run: RunDir, resume: bool, overwrite: bool, 
             "commands from rest)…")
         t0 = time.perf_counter()
         finished = LoadedRun(cfg, pack.env, pack.trainer, pack.specs, pack.labels,
-                             state.agent.policy_params, history(run.metrics, agents),
+                             state.agent.shipped_params, history(run.metrics, agents),
                              cfg.total_iterations)
         summary["eval"] = evaluate_run(run.root, finished)["summary"]
         say(f"evaluated in {time.perf_counter() - t0:.1f} s")
@@ -380,7 +380,7 @@ def save_policy(run: RunDir, state: TrainState, pack: Pack) -> None:
     import orbax.checkpoint as ocp
 
     ckpt = ocp.StandardCheckpointer()
-    ckpt.save(run.policy.absolute(), distributed.gather(state.agent.policy_params), force=True)
+    ckpt.save(run.policy.absolute(), distributed.gather(state.agent.shipped_params), force=True)
     ckpt.wait_until_finished()
     masks = distributed.gather(pack.specs.action_mask)
     if not distributed.primary():

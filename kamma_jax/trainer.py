@@ -325,6 +325,7 @@ class Trainer:
         agent, losses = jax.lax.scan(group, agent0, keys)
         ready = buffer.size >= self.learning_starts
         agent = jax.tree.map(lambda n, o: jnp.where(ready, n, o), agent, agent0)
+        agent = self.ddpg.average(agent, spec.core, agent.updates // self.updates)
         losses = jax.tree.map(lambda x: jnp.where(ready, x[-1], jnp.nan), losses)
 
         done = nxt.done > 0

@@ -91,13 +91,16 @@ def with_algo(cfg: C.ExperimentConfig, algo: str) -> C.ExperimentConfig:
 @pytest.fixture(scope="session")
 def tiny_mixed_run(tmp_path_factory) -> Path:
     """A finished tiny run of a 4D and a 1D learner (one seed each, one compiled program) with
-    10-step episodes, so that evaluating it is quick."""
+    10-step episodes, so that evaluating it is quick; the 4D learner ships its averaged actor
+    (`agent.policy_average_steps`), the 1D one its last."""
     from kamma_jax import runner
     from kamma_jax.rundir import Variant
 
     cfg = C.from_dict({**TINY, "robot": {"episode_steps": 10}})
-    variants = [Variant(f"d{d}", dataclasses.replace(cfg, task=dataclasses.replace(
-        cfg.task, action_dim=d)), (0,)) for d in (4, 1)]
+    variants = [Variant(f"d{d}", dataclasses.replace(
+        cfg, task=dataclasses.replace(cfg.task, action_dim=d),
+        agent=dataclasses.replace(cfg.agent, policy_average_steps=avg)), (0,))
+        for d, avg in ((4, 5), (1, 0))]
     out = tmp_path_factory.mktemp("mixed") / "run"
     runner.train(variants, out, progress=False)
     return out

@@ -28,6 +28,8 @@ ROOT = Path(__file__).resolve().parent.parent
     ({"agent": {"tau": 1.5}}, "agent.tau"),
     ({"agent": {"lr_final": 1.5}}, r"agent.lr_final must be a fraction in \[0, 1\], got 1.5"),
     ({"agent": {"noise_std": -0.1}}, "agent.noise_std"),
+    ({"agent": {"policy_average_steps": -3}},
+     r"agent.policy_average_steps must be an integer >= 0 \(0 ships the last actor\), got -3"),
     ({"agent": {"updates_per_step": 0}}, "agent.updates_per_step"),
     ({"train": {"num_envs": 0}}, "train.num_envs must be a positive number"),
     ({"train": {"episodes": -5}}, "train.episodes"),

@@ -327,3 +327,26 @@ def test_learning_rates_follow_the_cosine_anneal():
     first = ddpg.update(agent, b, jax.random.PRNGKey(0), one)[0]
     assert np.abs(leaf(first.actor) - leaf(agent.actor)).max() > 0
     assert np.abs(leaf(first.critic) - leaf(agent.critic)).max() > 0
+
+
+def test_shipped_actor_is_the_running_mean_then_the_moving_average_of_the_actors():
+    # Horizon 4: after n = 1, 2, 3, 4 trained iterations the rate is max(1/4, 1/n), so the
+    # average is the plain mean of the actors so far; at n = 5 and 6 it moves 1/4 of the way.
+    # Actors whose every weight is the iteration's number: means 1, 1.5, 2, 2.5, then
+    # 2.5 + (5 - 2.5) / 4 = 3.125 and 3.125 + (6 - 3.125) / 4 = 3.84375.
+    cfg, ddpg, agent = _agent(policy_average_steps=4)
+    hp = CoreParams.from_config(cfg, jnp.ones(4), BONUS)
+    const = lambda c: jax.tree.map(lambda x: jnp.full_like(x, c), agent.actor)  # noqa: E731
+    for n, want in enumerate((1.0, 1.5, 2.0, 2.5, 3.125, 3.84375), start=1):
+        agent = DDPG.average(agent.replace(actor=const(float(n))), hp, jnp.int32(n))
+        for leaf in jax.tree.leaves(agent.average_actor):
+            np.testing.assert_allclose(np.asarray(leaf), want, rtol=1e-6)
+        assert agent.shipped_params.actor is agent.average_actor
+    # Before any trained iteration, and with averaging off, the shipped actor is the online one.
+    fresh = const(7.0)
+    off = CoreParams.from_config(dataclasses.replace(cfg, policy_average_steps=0), jnp.ones(4),
+                                 BONUS)
+    for params, n in ((hp, 0), (off, 9)):
+        got = DDPG.average(agent.replace(actor=fresh), params, jnp.int32(n)).average_actor
+        for leaf in jax.tree.leaves(got):
+            np.testing.assert_array_equal(np.asarray(leaf), 7.0)

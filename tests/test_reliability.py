@@ -140,6 +140,24 @@ def test_injected_nan_stops_with_location_and_keeps_last_checkpoint(cfg_file, tm
     assert all(np.all(np.isfinite(x)) for x in jax.tree.leaves(loaded.policy_params))
 
 
+def test_a_run_saves_and_loads_the_shipped_actor(tiny_mixed_run):
+    """policy/ and load_run hold the averaged actor where a variant averages (d4) and the last
+    actor where it does not (d1), as the final checkpoint's state has them."""
+    from kamma_jax import checkpointing
+    from kamma_jax.packs import build_pack, load_run, restore_policy
+    from kamma_jax.rundir import RunDir, read_variants
+
+    run = RunDir(tiny_mixed_run)
+    pack = build_pack(read_variants(run))
+    mngr = checkpointing.manager(run.checkpoints, 1)
+    state = checkpointing.restore(mngr, mngr.latest_step(), pack.trainer.init(pack.specs))
+    leaf = lambda tree, i: np.asarray(jax.tree.leaves(tree)[0])[i]  # noqa: E731
+    for saved in (restore_policy(run, pack).actor, load_run(run.root).policy_params.actor):
+        np.testing.assert_array_equal(leaf(saved, 0), leaf(state.agent.average_actor, 0))
+        np.testing.assert_array_equal(leaf(saved, 1), leaf(state.agent.actor, 1))
+    assert np.abs(leaf(state.agent.average_actor, 0) - leaf(state.agent.actor, 0)).max() > 1e-6
+
+
 def test_existing_run_dir_is_refused_without_resume_or_overwrite(cfg_file, reference):
     out = run("--config", str(cfg_file), "--run-dir", str(reference))
     assert out.returncode == 2

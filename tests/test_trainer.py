@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, NamedTuple
 
 import jax
@@ -69,6 +70,34 @@ def test_counters_and_updates(three_seeds, tiny_cfg):
     # Updates start once 64 transitions are stored: after iteration 16 (16 x 4 = 64).
     assert int(summaries[0]["updates_done"][0]) == (25 - 15) * 2
     assert all(bool(x) for x in summaries[-1]["params_finite"])
+
+
+def test_without_averaging_the_shipped_actor_is_the_last_one(three_seeds):
+    agent = three_seeds.state.agent
+    for a, b in zip(leaves(agent.average_actor), leaves(agent.actor), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_averaging_ships_a_mean_and_leaves_training_alone(tiny_trainer, tiny_cfg):
+    """The same seed with and without averaging, packed: identical training (online actor,
+    critic, replay). Updates start at iteration 16 (64 transitions stored); after it, one
+    trained iteration, the average must be that actor exactly (rate 1/1: counted in iterations,
+    not in the 2 updates each does), and 16 iterations later a mean that is not the last actor."""
+    slow = dataclasses.replace(tiny_cfg, agent=dataclasses.replace(
+        tiny_cfg.agent, policy_average_steps=10**6))
+    specs = stack_specs([AgentSpec.from_config(c, 4) for c in (tiny_cfg, slow)])
+    state, _ = tiny_trainer.run_chunk(tiny_trainer.init(specs), specs, 16)
+    for last, avg in zip(leaves(state.agent.actor), leaves(state.agent.average_actor),
+                         strict=True):
+        np.testing.assert_array_equal(avg, last)
+    state, _ = tiny_trainer.run_chunk(state, specs, 16)
+    for a in leaves((state.agent.actor, state.agent.critic, state.replay.data)):
+        np.testing.assert_array_equal(a[0], a[1])
+    last, avg = leaves(state.agent.actor), leaves(state.agent.average_actor)
+    for a, b in zip(last, avg, strict=True):
+        np.testing.assert_array_equal(b[0], a[0])
+        assert np.all(np.isfinite(b[1]))
+    assert max(np.abs(a[1] - b[1]).max() for a, b in zip(last, avg, strict=True)) > 1e-5
 
 
 def test_same_seed_gives_identical_results(tiny_trainer, tiny_cfg, three_seeds):
