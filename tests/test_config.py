@@ -120,7 +120,7 @@ THESIS_AGENT = {"core": "ddpg", "critic_heads": 1, "hidden": (512, 512, 128), "a
                 "critic_lr": 1e-3, "lr_final": 1.0, "batch_size": 512, "noise_std": 0.1,
                 "tau": 0.01, "gamma": 0.999, "critic_layernorm": False, "obs_norm": False,
                 "fine_inputs": 0.0, "smooth_temporal": 0.0, "reward_scale": 1.0, "q_bound": False,
-                "actor_preact_penalty": 0.0}
+                "actor_preact_penalty": 0.0, "policy_average_steps": 0}
 """SPEC §5 / thesis Table 4.2, the thesis preset's agent."""
 
 

@@ -25,3 +25,4 @@ agent:
   reward_scale: 1.0
   q_bound: false
   actor_preact_penalty: 0.0
+  policy_average_steps: 0
