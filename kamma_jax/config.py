@@ -128,8 +128,9 @@ class AgentConfig:
     policy_average_steps: int = _doc(
         "ship an exponential moving average of the actor weights over about this many training "
         "iterations (env steps of each env) instead of the last actor; the average only is "
-        "shipped, acting and learning use the online actor (docs/learning.md, late collapse). "
-        "0 ships the last actor (SPEC §5)", default=0)
+        "shipped, acting and learning use the online actor (docs/learning.md, late collapse: "
+        "200 took the worst of 10 small-size KAMMA-GV seeds from 0.514 to 0.441 m/s). 0 ships "
+        "the last actor (SPEC §5)", default=200)
 
     @property
     def smoothing(self) -> bool:

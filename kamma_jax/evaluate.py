@@ -27,6 +27,9 @@ from kamma_jax.trainer import agent_map
 RAMP = (1.0, 2.0, 50)
 """Evaluation commands: linspace(1.0, 2.0, 50) m/s, yaw rate 0."""
 METRICS = ("tracking_error", "smoothness", "steady_state_error", "rise_time", "env_return")
+LAST_ACTOR = ("tracking_error", "smoothness", "steady_state_error")
+"""What eval.json's "last_actor" holds per agent and command where policies are averaged
+(`agent.policy_average_steps`): the online actor's metrics, beside the shipped average's."""
 STEADY_SECONDS = 3.0
 RISE_FRACTION = 0.05
 
@@ -152,8 +155,8 @@ def evaluate_run(run_dir: str | Path, run: LoadedRun | None = None) -> dict[str,
     env = nominal_env(run.cfg) if run.cfg.randomization.enabled else run.env
     trainer, params, specs, history = run.trainer, run.policy_params, run.specs, run.history
     steps, ramp = run.cfg.robot.episode_steps, run_ramp(run.cfg)
-    rows = agent_rows(env, lambda p, o: trainer.deterministic_action(p[0], p[1], o),
-                      (params, specs), steps, ramp)
+    act = lambda p, o: trainer.deterministic_action(p[0], p[1], o)  # noqa: E731
+    rows = agent_rows(env, act, (params, specs), steps, ramp)
     refs = reference_rows(env, steps, ramp)
     n = len(run.labels)
     out: dict[str, Any] = {"commands": ramp_commands(ramp), "run": run.cfg.name,
@@ -171,6 +174,9 @@ def evaluate_run(run_dir: str | Path, run: LoadedRun | None = None) -> dict[str,
     out["stability"] = {"per_seed": grades,
                         "grade": max(grades, key=GRADE_ORDER.index) if grades else None,
                         "rule": STABILITY_RULE}
+    if run.last_params is not None:  # averaged policies: their online actors too (LAST_ACTOR)
+        last = agent_rows(env, act, (run.last_params, specs), steps, ramp)
+        out["last_actor"] = {k: last[k] for k in LAST_ACTOR}
     out["summary"] = {k: _nan_summary(out[k]) for k in METRICS}
     payload = _jsonable(out)
     if distributed.primary():
@@ -204,6 +210,9 @@ def main(argv: list[str] | None = None) -> int:
           f"{s['tracking_error']['std']:.4f} m/s (controller {ctrl.mean():.4f}, full-torque bound "
           f"{np.mean(res['full_torque_bound']):.4f}); smoothness {s['smoothness']['mean']:.3f}; "
           f"stability {res['stability']['grade']}; wrote eval.json")
+    if "last_actor" in res:
+        print(f"the last (online) actor behind the averaged policy: tracking error "
+              f"{np.mean(res['last_actor']['tracking_error']):.4f} m/s")
     return 0
 
 

@@ -15,13 +15,13 @@ import orbax.checkpoint as ocp
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from tqdm import tqdm
 
-from kamma_jax import checkpointing
+from kamma_jax import checkpointing, distributed
 from kamma_jax import config as C
 from kamma_jax.envs import SkidSteerEnv
 from kamma_jax.errors import UserError, one_line
 from kamma_jax.run_logging import history
 from kamma_jax.rundir import RunDir, Variant, read_variants
-from kamma_jax.trainer import AgentSpec, Trainer, actor_period, stack_specs
+from kamma_jax.trainer import AgentSpec, Trainer, TrainState, actor_period, stack_specs
 
 STATIC_AGENT_FIELDS = ("hidden", "actor_lr", "critic_lr", "batch_size", "updates_per_step",
                        "n_step", "learning_starts", "critic_heads", "fine_inputs")
@@ -131,6 +131,16 @@ class LoadedRun:
     history: list[dict[str, np.ndarray]]
     iterations: int
     """Training iterations behind these policies."""
+    last_params: Any = None
+    """The online actors behind averaged policies (`agent.policy_average_steps`), where some
+    agent averages and the run still has its state; evaluated beside the shipped ones."""
+
+
+def last_actors(specs: AgentSpec, state: TrainState) -> Any:
+    """The online actors of `state` where some packed agent ships an average of them, else
+    None (then the shipped policies are these actors)."""
+    averaging = bool(np.any(np.asarray(distributed.gather(specs.core.average_rate)) > 0))
+    return state.agent.policy_params if averaging else None
 
 
 def restore_policy(run: RunDir, pack: Pack) -> Any:
@@ -158,12 +168,12 @@ def load_run(run_dir: str | Path) -> LoadedRun:
         if not (run.summary.is_file() and run.policy.is_dir()):
             raise UserError(f"{run.checkpoints} holds no complete checkpoint yet; let the run "
                             f"write one (python train.py --resume {run.root})")
-        params = restore_policy(run, pack)
+        params, last = restore_policy(run, pack), None  # the online actors went with the state
         iterations = int(json.loads(run.summary.read_text())["iterations"])
     else:
         mngr = checkpointing.manager(run.checkpoints, pack.cfg.train.keep_checkpoints)
-        params = checkpointing.restore(mngr, step,
-                                       pack.trainer.init(pack.specs)).agent.shipped_params
+        state = checkpointing.restore(mngr, step, pack.trainer.init(pack.specs))
+        params, last = state.agent.shipped_params, last_actors(pack.specs, state)
         iterations = step * pack.cfg.chunk_iterations
     return LoadedRun(pack.cfg, pack.env, pack.trainer, pack.specs, pack.labels, params, metrics,
-                     iterations)
+                     iterations, last)

@@ -20,7 +20,7 @@ from kamma_jax import checkpointing, distributed
 from kamma_jax import config as C
 from kamma_jax.errors import UserError, one_line
 from kamma_jax.evaluate import evaluate_run
-from kamma_jax.packs import LoadedRun, Pack, agent_mesh, build_pack, shard_agents
+from kamma_jax.packs import LoadedRun, Pack, agent_mesh, build_pack, last_actors, shard_agents
 from kamma_jax.run_logging import MetricsLog, history
 from kamma_jax.rundir import RunDir, Variant, read_json, read_variants, write_json, write_variants
 from kamma_jax.trainer import TrainState
@@ -236,7 +236,7 @@ def _train(variants: list[Variant], run: RunDir, resume: bool, overwrite: bool, 
         t0 = time.perf_counter()
         finished = LoadedRun(cfg, pack.env, pack.trainer, pack.specs, pack.labels,
                              state.agent.shipped_params, history(run.metrics, agents),
-                             cfg.total_iterations)
+                             cfg.total_iterations, last_actors(pack.specs, state))
         summary["eval"] = evaluate_run(run.root, finished)["summary"]
         say(f"evaluated in {time.perf_counter() - t0:.1f} s")
     if distributed.primary():

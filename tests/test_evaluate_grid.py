@@ -108,6 +108,10 @@ def test_eval_json_schema(tiny_grid):
     assert len(ev["full_torque_bound"]) == 5
     assert len(ev["convergence_episode"]) == n
     assert set(ev["stability"]) >= {"per_seed", "grade", "rule"}
+    # The default ships averaged actors, so the trainer also rolled out the last online ones.
+    for key in ("tracking_error", "smoothness", "steady_state_error"):
+        assert np.shape(ev["last_actor"][key]) == (n, 5), key
+    assert not np.allclose(ev["last_actor"]["tracking_error"], ev["tracking_error"])
     res = json.loads((tiny_grid / "results.json").read_text())
     assert set(res["variants"]) == {"kamma", "kamma-il"}
     # p = 1 - t/300k never reaches 0 in 8 episodes; no curriculum is at full width from the start.
@@ -125,6 +129,9 @@ def test_a_finished_run_without_checkpoints_evaluates_its_saved_policy(tiny_grid
     written = json.loads((source / "eval.json").read_text())
     np.testing.assert_allclose(res["tracking_error"], written["tracking_error"], rtol=1e-5)
     assert res["iterations"] == json.loads((source / "summary.json").read_text())["iterations"]
+    # The default averages the actor: the trainer also rolled out its last online actor, which
+    # a run without its state no longer has.
+    assert "last_actor" in written and "last_actor" not in res
 
 
 def test_notebook_executes(tiny_grid):

@@ -144,7 +144,7 @@ def test_a_run_saves_and_loads_the_shipped_actor(tiny_mixed_run):
     """policy/ and load_run hold the averaged actor where a variant averages (d4) and the last
     actor where it does not (d1), as the final checkpoint's state has them."""
     from kamma_jax import checkpointing
-    from kamma_jax.packs import build_pack, load_run, restore_policy
+    from kamma_jax.packs import build_pack, last_actors, load_run, restore_policy
     from kamma_jax.rundir import RunDir, read_variants
 
     run = RunDir(tiny_mixed_run)
@@ -156,6 +156,13 @@ def test_a_run_saves_and_loads_the_shipped_actor(tiny_mixed_run):
         np.testing.assert_array_equal(leaf(saved, 0), leaf(state.agent.average_actor, 0))
         np.testing.assert_array_equal(leaf(saved, 1), leaf(state.agent.actor, 1))
     assert np.abs(leaf(state.agent.average_actor, 0) - leaf(state.agent.actor, 0)).max() > 1e-6
+    # The evaluation rolls out the online actors beside the shipped ones only where some
+    # packed agent averages (the tiny grid's eval.json has them: tests/test_evaluate_grid.py).
+    np.testing.assert_array_equal(leaf(last_actors(pack.specs, state).actor, 0),
+                                  leaf(state.agent.actor, 0))
+    none_average = pack.specs.replace(core=pack.specs.core.replace(
+        average_rate=pack.specs.core.average_rate.at[0].set(0.0)))
+    assert last_actors(none_average, state) is None
 
 
 def test_existing_run_dir_is_refused_without_resume_or_overwrite(cfg_file, reference):

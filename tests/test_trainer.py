@@ -72,20 +72,15 @@ def test_counters_and_updates(three_seeds, tiny_cfg):
     assert all(bool(x) for x in summaries[-1]["params_finite"])
 
 
-def test_without_averaging_the_shipped_actor_is_the_last_one(three_seeds):
-    agent = three_seeds.state.agent
-    for a, b in zip(leaves(agent.average_actor), leaves(agent.actor), strict=True):
-        np.testing.assert_array_equal(a, b)
-
-
 def test_averaging_ships_a_mean_and_leaves_training_alone(tiny_trainer, tiny_cfg):
-    """The same seed with and without averaging, packed: identical training (online actor,
-    critic, replay). Updates start at iteration 16 (64 transitions stored); after it, one
-    trained iteration, the average must be that actor exactly (rate 1/1: counted in iterations,
-    not in the 2 updates each does), and 16 iterations later a mean that is not the last actor."""
-    slow = dataclasses.replace(tiny_cfg, agent=dataclasses.replace(
-        tiny_cfg.agent, policy_average_steps=10**6))
-    specs = stack_specs([AgentSpec.from_config(c, 4) for c in (tiny_cfg, slow)])
+    """The same seed without averaging (the last actor shipped) and with it, packed: identical
+    training (online actor, critic, replay). Updates start at iteration 16 (64 transitions
+    stored); after it, one trained iteration, the average must be that actor exactly (rate 1/1:
+    counted in iterations, not in the 2 updates each does), and 16 iterations later a mean that
+    is not the last actor."""
+    cfgs = [dataclasses.replace(tiny_cfg, agent=dataclasses.replace(
+        tiny_cfg.agent, policy_average_steps=h)) for h in (0, 10**6)]
+    specs = stack_specs([AgentSpec.from_config(c, 4) for c in cfgs])
     state, _ = tiny_trainer.run_chunk(tiny_trainer.init(specs), specs, 16)
     for last, avg in zip(leaves(state.agent.actor), leaves(state.agent.average_actor),
                          strict=True):
