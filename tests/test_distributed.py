@@ -62,9 +62,9 @@ def test_two_processes_give_the_one_process_agents(two_process_run, tiny_trainer
     stored = int(state.replay.count[0])
     obs = state.replay.data.obs[:, stored - 64:stored]
     theirs = ocp.StandardCheckpointer().restore((two_process_run / "policy").absolute(),
-                                                state.agent.policy_params)
+                                                state.agent.shipped_params)
     act = jax.jit(jax.vmap(tiny_trainer.deterministic_action))
-    one = np.asarray(act(state.agent.policy_params, specs, obs))
+    one = np.asarray(act(state.agent.shipped_params, specs, obs))
     two = np.asarray(act(theirs, specs, obs))
     # Not bit for bit: each process's CPU device has its own thread pool, so float sums are
     # ordered differently (as with two devices of one process, tests/test_sharding.py), and the

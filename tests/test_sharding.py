@@ -36,7 +36,7 @@ def test_two_devices_give_the_single_device_result(tmp_path, tiny_trainer, tiny_
     for _ in range(2):  # episodes 2 x 100 steps / 4 envs = 50 iterations = 2 chunks of 25
         state, _ = tiny_trainer.run_chunk(state, specs, 25)
     sharded = ocp.StandardCheckpointer().restore((tmp_path / "run" / "policy").absolute(),
-                                                 jax.device_get(state.agent.policy_params))
+                                                 jax.device_get(state.agent.shipped_params))
     # Each forced host device has its own thread pool, so float sums are ordered differently and
     # the yaw rate (numerical noise, ~1e-7 rad/s) differs; Adam turns the tiny gradients of the
     # weights on the yaw inputs into full-size steps. So compare what the actors do on states
@@ -45,6 +45,6 @@ def test_two_devices_give_the_single_device_result(tmp_path, tiny_trainer, tiny_
     obs = jax.numpy.asarray(np.column_stack([grid[:, 0], 0 * grid[:, 0], grid[:, 1],
                                              0 * grid[:, 0], 2 * grid[:, 1], 0 * grid[:, 0]]))
     act = jax.vmap(tiny_trainer.ddpg.policy, in_axes=(0, None))
-    np.testing.assert_allclose(act(sharded, obs), act(state.agent.policy_params, obs), atol=2e-3)
+    np.testing.assert_allclose(act(sharded, obs), act(state.agent.shipped_params, obs), atol=2e-3)
     kernels = np.asarray(jax.tree.leaves(sharded)[0])
     assert not np.allclose(kernels[0], kernels[1])  # two different agents, one per device
