@@ -32,6 +32,11 @@ LAST_ACTOR = ("tracking_error", "smoothness", "steady_state_error")
 (`agent.policy_average_steps`): the online actor's metrics, beside the shipped average's."""
 STEADY_SECONDS = 3.0
 RISE_FRACTION = 0.05
+CPU_EPISODES_PER_BLOCK = 256
+"""On the CPU, rollouts of many agents go in blocks of at most this many episodes. MJX's solver
+factors its Hessian with a batched LAPACK Cholesky; jaxlib 0.10.2 fans a large batch out over
+XLA:CPU's thread pool and waits on that same pool, so once every worker waits the rollout hangs
+at 0 % CPU (20 agents x 50 commands did on 2 cores, 12 x 50 did not; docs/training.md)."""
 
 
 def ramp_commands(ramp: tuple[float, float, int] = RAMP) -> np.ndarray:
@@ -49,6 +54,22 @@ def rollout(env: Any, policy: Callable[[jax.Array], jax.Array], commands: jax.Ar
     """One episode per command from rest (fields (n, steps, ...)); `policy` maps one observation
     to the env's brax action; no noise, no expert."""
     return jax.vmap(lambda c: episode_from_rest(env, policy, c, steps))(commands)
+
+
+def map_agents(fn: Callable[[Any], Any], xs: Any, episodes_per_agent: int) -> Any:
+    """`vmap(fn)` over the leading agent axis of `xs`; on the CPU a loop over equal blocks of
+    agents of at most CPU_EPISODES_PER_BLOCK episodes (CPU_EPISODES_PER_BLOCK's hang), the last
+    block padded with copies of the first agent, so every block is one batch shape: one program,
+    and the numbers of a vmap of that many agents."""
+    agents = jax.tree.leaves(xs)[0].shape[0]
+    block = max(1, CPU_EPISODES_PER_BLOCK // episodes_per_agent)
+    if jax.default_backend() != "cpu" or block >= agents:
+        return jax.vmap(fn)(xs)
+    blocks = -(-agents // block)
+    pad = jnp.zeros(blocks * block - agents, jnp.int32)
+    idx = jnp.concatenate([jnp.arange(agents), pad]).reshape(blocks, block)
+    out = jax.lax.map(lambda i: jax.vmap(fn)(jax.tree.map(lambda x: x[i], xs)), idx)
+    return jax.tree.map(lambda y: y.reshape(blocks * block, *y.shape[2:])[:agents], out)
 
 
 def episode_metrics(ep: Episode, commands: Any, dt: float) -> dict[str, np.ndarray]:
@@ -108,9 +129,12 @@ def agent_rows(env: Any, act: Callable[[Any, jax.Array], jax.Array], params: Any
     cmds = jnp.asarray(ramp_commands(ramp), jnp.float32)
     mesh = getattr(getattr(jax.tree.leaves(params)[0], "sharding", None), "mesh", None)
 
+    def one(p: Any) -> Episode:
+        return rollout(env, lambda o: act(p, o), cmds, steps)
+
     @jax.jit
     def run(params):
-        return agent_map(lambda p: rollout(env, lambda o: act(p, o), cmds, steps), mesh)(params)
+        return agent_map(one, mesh)(params) if mesh else map_agents(one, params, len(cmds))
 
     ep = distributed.gather(run(params))  # each process rolls out its own agents
     return episode_metrics(ep, cmds[None], env.dt) | {"speeds": np.asarray(ep.speed)}

@@ -31,7 +31,7 @@ from kamma_jax import config as C
 from kamma_jax.envs import Randomization
 from kamma_jax.envs.randomization import RANGES
 from kamma_jax.errors import UserError
-from kamma_jax.evaluate import _jsonable, episode_metrics, ramp_commands, rollout, run_ramp
+from kamma_jax.evaluate import _jsonable, episode_metrics, map_agents, ramp_commands, rollout, run_ramp
 from kamma_jax.packs import LoadedRun, make_env
 from kamma_jax.rundir import RunDir, write_json, write_text
 from kamma_jax.stats import seed_means
@@ -131,8 +131,9 @@ def evaluate_shift(run: LoadedRun, run_dir: str | Path, shift: Shift) -> dict[st
         return jnp.where(controller, run.env.expert_action(obs),
                          run.trainer.deterministic_action(p[0], p[1], obs))
 
-    ep = jax.jit(jax.vmap(lambda p, c: rollout(
-        env, lambda o: act(p, c, o), cmds, cfg.robot.episode_steps)))(params, is_controller)
+    ep = jax.jit(lambda xs: map_agents(lambda x: rollout(
+        env, lambda o: act(*x, o), cmds, cfg.robot.episode_steps), xs, len(cmds)))(
+            (params, is_controller))
     rows = episode_metrics(ep, cmds[None], env.dt)
     out = {"shift": shift.name, "settings": dict(shift.settings), "run": run.cfg.name,
            "iterations": run.iterations, "labels": run.labels, "commands": np.asarray(cmds),

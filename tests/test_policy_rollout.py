@@ -42,6 +42,26 @@ def test_loaded_policies_reproduce_eval_json(run_dir, policies):
         np.testing.assert_allclose(rows[key], ev[key], rtol=1e-6, err_msg=key)
 
 
+def test_cpu_rollout_in_blocks_keeps_every_agent_in_its_place(run_dir, policies, monkeypatch):
+    """On the CPU many agents roll out in blocks (evaluate.CPU_EPISODES_PER_BLOCK: jaxlib
+    0.10.2's batched Cholesky hangs on large batches). Agents a, b, a in blocks of two (one block
+    and a remainder of one) give eval.json's rows of a, b, a."""
+    import jax
+    import jax.numpy as jnp
+
+    from kamma_jax import evaluate
+
+    ev = json.loads((run_dir / "eval.json").read_text())
+    pis = [policies[label] for label in ev["labels"]]
+    assert len(pis) == 2
+    ramp = run_ramp(pis[0].cfg)
+    monkeypatch.setattr(evaluate, "CPU_EPISODES_PER_BLOCK", 2 * ramp[2])
+    params = jax.tree.map(lambda *xs: jnp.stack(xs), *[pi.params for pi in pis + pis[:1]])
+    rows = agent_rows(pis[0].env, pis[0].apply, params, pis[0].cfg.robot.episode_steps, ramp)
+    np.testing.assert_allclose(rows["tracking_error"],
+                               np.asarray(ev["tracking_error"])[[0, 1, 0]], rtol=1e-6)
+
+
 def test_act_gives_the_torques_the_env_applies(policies, env, env_reset_to, env_step):
     import jax
 
