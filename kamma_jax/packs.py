@@ -15,7 +15,7 @@ import orbax.checkpoint as ocp
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from tqdm import tqdm
 
-from kamma_jax import checkpointing, distributed
+from kamma_jax import checkpointing
 from kamma_jax import config as C
 from kamma_jax.envs import SkidSteerEnv
 from kamma_jax.errors import UserError, one_line
@@ -136,10 +136,10 @@ class LoadedRun:
     agent averages and the run still has its state; evaluated beside the shipped ones."""
 
 
-def last_actors(specs: AgentSpec, state: TrainState) -> Any:
-    """The online actors of `state` where some packed agent ships an average of them, else
+def last_actors(pack: Pack, state: TrainState) -> Any:
+    """The online actors of `state` where some variant of `pack` ships an average of them, else
     None (then the shipped policies are these actors)."""
-    averaging = bool(np.any(np.asarray(distributed.gather(specs.core.average_rate)) > 0))
+    averaging = any(v.cfg.agent.policy_average_steps > 0 for v in pack.variants)
     return state.agent.policy_params if averaging else None
 
 
@@ -173,7 +173,7 @@ def load_run(run_dir: str | Path) -> LoadedRun:
     else:
         mngr = checkpointing.manager(run.checkpoints, pack.cfg.train.keep_checkpoints)
         state = checkpointing.restore(mngr, step, pack.trainer.init(pack.specs))
-        params, last = state.agent.shipped_params, last_actors(pack.specs, state)
+        params, last = state.agent.shipped_params, last_actors(pack, state)
         iterations = step * pack.cfg.chunk_iterations
     return LoadedRun(pack.cfg, pack.env, pack.trainer, pack.specs, pack.labels, params, metrics,
                      iterations, last)

@@ -236,7 +236,7 @@ def _train(variants: list[Variant], run: RunDir, resume: bool, overwrite: bool, 
         t0 = time.perf_counter()
         finished = LoadedRun(cfg, pack.env, pack.trainer, pack.specs, pack.labels,
                              state.agent.shipped_params, history(run.metrics, agents),
-                             cfg.total_iterations, last_actors(pack.specs, state))
+                             cfg.total_iterations, last_actors(pack, state))
         summary["eval"] = evaluate_run(run.root, finished)["summary"]
         say(f"evaluated in {time.perf_counter() - t0:.1f} s")
     if distributed.primary():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -158,10 +159,11 @@ def test_a_run_saves_and_loads_the_shipped_actor(tiny_mixed_run):
     assert np.abs(leaf(state.agent.average_actor, 0) - leaf(state.agent.actor, 0)).max() > 1e-6
     # The evaluation rolls out the online actors beside the shipped ones only where some
     # packed agent averages (the tiny grid's eval.json has them: tests/test_evaluate_grid.py).
-    np.testing.assert_array_equal(leaf(last_actors(pack.specs, state).actor, 0),
+    np.testing.assert_array_equal(leaf(last_actors(pack, state).actor, 0),
                                   leaf(state.agent.actor, 0))
-    none_average = pack.specs.replace(core=pack.specs.core.replace(
-        average_rate=pack.specs.core.average_rate.at[0].set(0.0)))
+    off = [dataclasses.replace(v, cfg=dataclasses.replace(v.cfg, agent=dataclasses.replace(
+        v.cfg.agent, policy_average_steps=0))) for v in pack.variants]
+    none_average = dataclasses.replace(pack, variants=off)
     assert last_actors(none_average, state) is None
 
 
