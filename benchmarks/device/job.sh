@@ -22,6 +22,7 @@
 # CAPS temporal) KAMMA 4D and KAMMA-GV at 64 updates (10 seeds each) beside default-upd64 without
 # either (25 agents, two programs);
 # adaptive4d, adaptivegv: issue 13's adaptive grid (configs/grids/adaptive.yaml) in its two packs.
+# readme: the README's main command on its own (one agent), timed; its run lands in /tmp/res/readme.
 # Shift suites and sim2sim run on the CPU from the policies that come back
 # (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds instead of the grid's own count
 # (e.g. 4d:5). Each step's log and results land in /tmp/res/NAME; queue.log says what started
@@ -69,6 +70,8 @@ for s in $(cat $S/steps); do
     adaptive4d) grid adaptive4d adaptive --variants kamma kamma-sched kamma-early kamma-q kamma-all ;;
     adaptivegv) grid adaptivegv adaptive --variants kamma-gv kamma-gv-sched kamma-gv-early \
       kamma-gv-cur kamma-gv-q kamma-gv-all ;;
+    readme) step readme bash -c "time python3 train.py --algo kamma --curriculum gv --num-envs 256 \
+      --no-progress --run-dir $S/readme/run" ;;
     *) echo "$(date -u +%FT%TZ) unknown step $s" >> $S/queue.log ;;
   esac
 done
