@@ -65,26 +65,37 @@ def step_reward(v: np.ndarray, v_next: np.ndarray, torque: np.ndarray, v_cmd: np
 
 
 def optimal_policies(v_cmds: np.ndarray, gamma: float, robot: RobotParams, task: TaskParams,
-                     grid: Grid, iterations: int) -> np.ndarray:
-    """Per command, the optimal torque at every grid speed (commands, speeds), after
-    `iterations` sweeps of value iteration from V = 0 (the error left is gamma^iterations)."""
+                     grid: Grid, tolerance: float = 1e-3, max_sweeps: int = 5_000) -> np.ndarray:
+    """Per command, the optimal torque at every grid speed (commands, speeds): relative value
+    iteration from V = 0 until the span of a sweep's change is below tolerance (1 - gamma) /
+    gamma, where the greedy policy is within `tolerance` of the optimal discounted return
+    (Puterman 1994, §6.6.3). The span shrinks at the closed loop's settling rate (a few hundred
+    sweeps), far faster than gamma^n. In float64: float32 cannot resolve that span where V
+    spans thousands (a command of 1 m/s seen from 2.6 m/s)."""
     a, b = longitudinal_model(robot)
-    speeds = jnp.asarray(grid.speeds, jnp.float32)
-    v_next = a * speeds[:, None] + b * jnp.asarray(grid.torques, jnp.float32)[None, :]
+    threshold = tolerance * (1 - gamma) / gamma
+    with jax.enable_x64(True):
+        speeds, torques = jnp.asarray(grid.speeds), jnp.asarray(grid.torques)
+        v_next = a * speeds[:, None] + b * torques[None, :]
 
-    def one(v_cmd):
-        reward = step_reward(speeds[:, None], v_next, jnp.asarray(grid.torques)[None, :], v_cmd,
-                             robot, task)
-        reward = jnp.asarray(reward, jnp.float32)
+        def one(v_cmd):
+            reward = step_reward(speeds[:, None], v_next, torques[None, :], v_cmd, robot, task)
 
-        def q(value):
-            return reward + gamma * jnp.interp(v_next, speeds, value)
+            def q(value):
+                return reward + gamma * jnp.interp(v_next, speeds, value)
 
-        value = jax.lax.fori_loop(0, iterations, lambda _, value: q(value).max(axis=1),
-                                  jnp.zeros_like(speeds))
-        return q(value).argmax(axis=1)
+            def sweep(carry):
+                n, value, _ = carry
+                new = q(value).max(axis=1)
+                change = new - value
+                return n + 1, new - new.max(), change.max() - change.min()
 
-    best = jax.jit(jax.vmap(one))(jnp.asarray(v_cmds, jnp.float32))
+            _, value, _ = jax.lax.while_loop(
+                lambda c: (c[0] < max_sweeps) & (c[2] >= threshold), sweep,
+                (0, jnp.zeros_like(speeds), jnp.asarray(jnp.inf)))
+            return q(value).argmax(axis=1)
+
+        best = jax.jit(jax.vmap(one))(jnp.asarray(v_cmds, jnp.float64))
     return grid.torques[np.asarray(best)]
 
 
@@ -141,9 +152,8 @@ def main(argv: list[str] | None = None) -> None:
     rows = {"Controller (eq. 4.1)": controller_episodes(v_cmds, robot, task)}
     for label, gamma, objective in ([("tracking only (the full-torque bound)", 0.99, free)]
                                     + [(f"SPEC §3 reward, gamma {g}", g, task) for g in args.gamma]):
-        iterations = int(np.ceil(np.log(1e-4) / np.log(gamma)))
-        rows[label] = ramp_episodes(
-            optimal_policies(v_cmds, gamma, robot, objective, grid, iterations), v_cmds, robot, grid)
+        rows[label] = ramp_episodes(optimal_policies(v_cmds, gamma, robot, objective, grid),
+                                    v_cmds, robot, grid)
     print(f"Optimal stationary policies on the longitudinal model, SPEC §7 ramp ({args.commands} "
           "commands, 1-2 m/s, from rest); return: undiscounted sum of r_env per episode\n")
     print("| policy | tracking error (m/s) | steady-state error (m/s) | return |")

@@ -34,7 +34,7 @@ def test_model_steps_the_closed_form_exactly():
 def test_tracking_only_optimum_is_the_full_torque_bound():
     free = TaskParams(w_acc=0.0, w_torque=0.0, bonus=0.0)
     speeds, _ = optimum.ramp_episodes(
-        optimum.optimal_policies(COMMANDS, 0.9, P, free, GRID, 120), COMMANDS, P, GRID)
+        optimum.optimal_policies(COMMANDS, 0.9, P, free, GRID), COMMANDS, P, GRID)
     v_max = closed_form_speed(P.torque_max, 0.1 * np.arange(1, P.episode_steps + 1))
     bound = np.maximum(0.0, COMMANDS[:, None] - v_max).mean(axis=1)
     # the bound's rise is exact; the hold at the command costs at most the grid's resolution
@@ -44,7 +44,7 @@ def test_tracking_only_optimum_is_the_full_torque_bound():
 def test_prohibitive_torque_cost_gives_zero_torque_and_error_equal_to_the_command():
     costly = TaskParams(w_torque=1e3)
     speeds, torques = optimum.ramp_episodes(
-        optimum.optimal_policies(COMMANDS, 0.9, P, costly, GRID, 60), COMMANDS, P, GRID)
+        optimum.optimal_policies(COMMANDS, 0.9, P, costly, GRID), COMMANDS, P, GRID)
     assert np.all(torques == P.torque_min)
     s = optimum.summary(speeds, torques, COMMANDS, P, costly)
     assert s["tracking_error"] == pytest.approx(COMMANDS.mean())
@@ -53,7 +53,7 @@ def test_prohibitive_torque_cost_gives_zero_torque_and_error_equal_to_the_comman
 def test_spec_reward_optimum_beats_the_controller_on_its_own_objective():
     gamma, task = 0.9, TaskParams()
     speeds, torques = optimum.ramp_episodes(
-        optimum.optimal_policies(COMMANDS, gamma, P, task, GRID, 120), COMMANDS, P, GRID)
+        optimum.optimal_policies(COMMANDS, gamma, P, task, GRID), COMMANDS, P, GRID)
     c_speeds, c_torques = optimum.controller_episodes(COMMANDS, P, task)
     prev = np.concatenate([np.zeros((3, 1)), speeds[:, :-1]], axis=1)
     c_prev = np.concatenate([np.zeros((3, 1)), c_speeds[:, :-1]], axis=1)
