@@ -2,7 +2,7 @@
 
 from brax.envs import register_environment
 
-from .bound import Episode, episode_from_rest, full_torque_bound, full_torque_speeds
+from .bound import STEADY_SECONDS, Episode, episode_from_rest, full_torque_bound, full_torque_speeds
 from .expert import expert_torques
 from .params import Randomization, RobotParams, TaskParams
 from .skid_steer import ENV_NAME, OBS_FIELDS, SkidSteerEnv, action_to_torques, torques_to_action
@@ -10,7 +10,8 @@ from .skid_steer import ENV_NAME, OBS_FIELDS, SkidSteerEnv, action_to_torques, t
 register_environment(ENV_NAME, SkidSteerEnv)
 
 __all__ = [
-    "ENV_NAME", "Episode", "OBS_FIELDS", "Randomization", "RobotParams", "SkidSteerEnv", "TaskParams",
+    "ENV_NAME", "Episode", "OBS_FIELDS", "STEADY_SECONDS", "Randomization", "RobotParams", "SkidSteerEnv",
+    "TaskParams",
     "action_to_torques", "episode_from_rest", "expert_torques", "full_torque_bound", "full_torque_speeds",
     "torques_to_action",
 ]

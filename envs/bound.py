@@ -11,6 +11,9 @@ import jax.numpy as jnp
 
 from .skid_steer import SkidSteerEnv
 
+STEADY_SECONDS = 3.0
+"""The SPEC §7 ramp metric's steady-state window: the last 3 s of an episode."""
+
 EPISODE_SEED = 0
 """Seed of the reset key of every episode from rest: it fixes the start heading (and, with
 randomisation on, the drawn physics)."""

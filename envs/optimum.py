@@ -23,10 +23,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .bound import STEADY_SECONDS
+from .expert import expert_torques
 from .params import RobotParams, TaskParams
-
-STEADY_SECONDS = 3.0
-"""The ramp metric's steady-state window (the last 3 s), as in kamma_jax.evaluate."""
 
 
 class Grid(NamedTuple):
@@ -124,9 +123,14 @@ def ramp_episodes(policies: np.ndarray, v_cmds: np.ndarray, robot: RobotParams,
 
 def controller_episodes(v_cmds: np.ndarray, robot: RobotParams,
                         task: TaskParams) -> tuple[np.ndarray, np.ndarray]:
-    """`episodes` under the expert (eq. 4.1, yaw 0)."""
-    return episodes(lambda v: np.clip(task.expert_kp * robot.mass * (v_cmds - v) / robot.control_dt,
-                                      robot.torque_min, robot.torque_max), v_cmds, robot)
+    """`episodes` under the expert (eq. 4.1) on straight-line observations (yaw 0, so its four
+    torques are equal: the first is the model's T)."""
+    def torque_of(v: np.ndarray) -> np.ndarray:
+        obs = np.zeros((len(v), 6))
+        obs[:, 0], obs[:, 2] = v_cmds, v_cmds - v
+        return np.asarray(expert_torques(obs, robot, task), np.float64)[:, 0]
+
+    return episodes(torque_of, v_cmds, robot)
 
 
 def summary(speeds: np.ndarray, torques: np.ndarray, v_cmds: np.ndarray, robot: RobotParams,

@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from kamma_jax import distributed
-from kamma_jax.envs import Episode, episode_from_rest, full_torque_bound
+from kamma_jax.envs import STEADY_SECONDS, Episode, episode_from_rest, full_torque_bound
 from kamma_jax.errors import ArgumentParser, finish, run_command
 from kamma_jax.packs import LoadedRun, load_run, nominal_env
 from kamma_jax.rundir import RunDir, write_json
@@ -30,7 +30,6 @@ METRICS = ("tracking_error", "smoothness", "steady_state_error", "rise_time", "e
 LAST_ACTOR = ("tracking_error", "smoothness", "steady_state_error")
 """What eval.json's "last_actor" holds per agent and command where policies are averaged
 (`agent.policy_average_steps`): the online actor's metrics, beside the shipped average's."""
-STEADY_SECONDS = 3.0
 RISE_FRACTION = 0.05
 CPU_EPISODES_PER_BLOCK = 256
 """On the CPU, rollouts of many agents go in blocks of at most this many episodes. MJX's solver
