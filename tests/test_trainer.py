@@ -22,7 +22,7 @@ class ThreeSeeds(NamedTuple):
     state: Any
     summaries: list[dict[str, np.ndarray]]
     cache_sizes: list[int]
-    first_chunk: Any  # the agents after the first chunk, copied to the host (the chunk donates)
+    first_chunk: Any  # (agents, replay) after the first chunk, copied to the host (it donates)
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +32,7 @@ def three_seeds(tiny_trainer, tiny_cfg) -> ThreeSeeds:
     summaries, cache_sizes, first = [], [tiny_trainer.run_chunk._cache_size()], None
     for _ in range(4):
         state, m = tiny_trainer.run_chunk(state, specs, 25)
-        first = jax.device_get(state.agent) if first is None else first
+        first = jax.device_get((state.agent, state.replay)) if first is None else first
         summaries.append(jax.device_get(m))
         cache_sizes.append(tiny_trainer.run_chunk._cache_size())
     return ThreeSeeds(specs, state, summaries, cache_sizes, first)
@@ -104,6 +104,26 @@ def test_same_seed_gives_identical_results(tiny_trainer, tiny_cfg, three_seeds):
         np.testing.assert_array_equal(a, b)
 
 
+def test_a_seed_alone_lives_the_episodes_it_lives_in_a_pack(tiny_trainer, tiny_cfg, three_seeds):
+    """Seed 2 trained alone and as the second of three: the same initial networks, and after
+    one chunk (100 transitions, 20 updates) the same stored transitions up to float rounding.
+    The batched physics rounds differently by pack size (1e-5 relative in MJX's constraint
+    forces before any update: measured 2e-5 in the stored observations, 7e-5 after the chunk),
+    which the training then amplifies; that is why packed and solo runs of one seed are not
+    bit-identical. Randomness drawn per pack position instead of per seed would give other
+    commands, headings and noise: differences of order 0.1 to 1."""
+    specs = stack_specs([AgentSpec.from_config(tiny_cfg, 2)])
+    state = tiny_trainer.init(specs)
+    packed_agent, packed_replay = three_seeds.first_chunk
+    init = jax.device_get(tiny_trainer.init(three_seeds.specs).agent)
+    for a, b in zip(leaves(state.agent), leaves(init), strict=True):
+        np.testing.assert_array_equal(a[0], b[1])
+    state, _ = tiny_trainer.run_chunk(state, specs, 25)
+    assert int(state.replay.count[0]) == int(packed_replay.count[1]) == 100
+    for a, b in zip(leaves(state.replay.data), leaves(packed_replay.data), strict=True):
+        np.testing.assert_allclose(a[0], b[1], atol=1e-3)
+
+
 def test_actor_period_divides_every_packed_agents_delay():
     td3 = lambda d: C.AgentConfig(core="td3", policy_delay=d)  # noqa: E731
     assert actor_period([td3(2)]) == 2
@@ -124,7 +144,7 @@ def test_actor_steps_left_out_where_not_due_change_nothing(tiny_trainer, tiny_cf
     specs = three_seeds.specs
     state, m = trainer.run_chunk(trainer.init(specs), specs, 25)
     assert np.all(np.isfinite(np.asarray(m["actor_loss"])))
-    for a, b in zip(leaves(state.agent), leaves(three_seeds.first_chunk), strict=True):
+    for a, b in zip(leaves(state.agent), leaves(three_seeds.first_chunk[0]), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
 
 
