@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -121,12 +121,13 @@ def reference_rows(env: Any, steps: int, ramp: tuple[float, float, int] = RAMP
     return {"controller": ctrl, "full_torque_bound": bound}
 
 
-def agent_rows(env: Any, act: Callable[[Any, jax.Array], jax.Array], params: Any,
-               steps: int, ramp: tuple[float, float, int] = RAMP) -> dict[str, np.ndarray]:
-    """Per-agent, per-episode metrics (agents, commands) for stacked `params`; `act(p, obs)` ->
-    action."""
+def agent_rows(env: Any, act: Callable[[Any, jax.Array], jax.Array], params: Sequence[Any],
+               steps: int, ramp: tuple[float, float, int] = RAMP) -> list[dict[str, np.ndarray]]:
+    """Per-agent, per-episode metrics (agents, commands), one dict per stacked tree in `params`;
+    `act(p, obs)` -> action. Trees of equal shapes (the shipped and the last actors) share one
+    compiled rollout."""
     cmds = jnp.asarray(ramp_commands(ramp), jnp.float32)
-    mesh = getattr(getattr(jax.tree.leaves(params)[0], "sharding", None), "mesh", None)
+    mesh = getattr(getattr(jax.tree.leaves(params[0])[0], "sharding", None), "mesh", None)
 
     def one(p: Any) -> Episode:
         return rollout(env, lambda o: act(p, o), cmds, steps)
@@ -135,8 +136,11 @@ def agent_rows(env: Any, act: Callable[[Any, jax.Array], jax.Array], params: Any
     def run(params):
         return agent_map(one, mesh)(params) if mesh else map_agents(one, params, len(cmds))
 
-    ep = distributed.gather(run(params))  # each process rolls out its own agents
-    return episode_metrics(ep, cmds[None], env.dt) | {"speeds": np.asarray(ep.speed)}
+    rows = []
+    for p in params:
+        ep = distributed.gather(run(p))  # each process rolls out its own agents
+        rows.append(episode_metrics(ep, cmds[None], env.dt) | {"speeds": np.asarray(ep.speed)})
+    return rows
 
 
 def convergence(rewards: np.ndarray, episodes: np.ndarray) -> dict[str, Any]:
@@ -179,7 +183,8 @@ def evaluate_run(run_dir: str | Path, run: LoadedRun | None = None) -> dict[str,
     trainer, params, specs, history = run.trainer, run.policy_params, run.specs, run.history
     steps, ramp = run.cfg.robot.episode_steps, run_ramp(run.cfg)
     act = lambda p, o: trainer.deterministic_action(p[0], p[1], o)  # noqa: E731
-    rows = agent_rows(env, act, (params, specs), steps, ramp)
+    shipped = [(params, specs)] + ([(run.last_params, specs)] if run.last_params is not None else [])
+    rows, *last = agent_rows(env, act, shipped, steps, ramp)
     refs = reference_rows(env, steps, ramp)
     n = len(run.labels)
     out: dict[str, Any] = {"commands": ramp_commands(ramp), "run": run.cfg.name,
@@ -197,9 +202,8 @@ def evaluate_run(run_dir: str | Path, run: LoadedRun | None = None) -> dict[str,
     out["stability"] = {"per_seed": grades,
                         "grade": max(grades, key=GRADE_ORDER.index) if grades else None,
                         "rule": STABILITY_RULE}
-    if run.last_params is not None:  # averaged policies: their online actors too (LAST_ACTOR)
-        last = agent_rows(env, act, (run.last_params, specs), steps, ramp)
-        out["last_actor"] = {k: last[k] for k in LAST_ACTOR}
+    if last:  # averaged policies: their online actors too (LAST_ACTOR)
+        out["last_actor"] = {k: last[0][k] for k in LAST_ACTOR}
     out["summary"] = {k: _nan_summary(out[k]) for k in METRICS}
     payload = _jsonable(out)
     if distributed.primary():

@@ -36,7 +36,7 @@ def test_loaded_policies_reproduce_eval_json(run_dir, policies):
     ev = json.loads((run_dir / "eval.json").read_text())
     pis = [policies[label] for label in ev["labels"]]
     params = jax.tree.map(lambda *xs: jnp.stack(xs), *[pi.params for pi in pis])
-    rows = agent_rows(pis[0].env, pis[0].apply, params, pis[0].cfg.robot.episode_steps,
+    [rows] = agent_rows(pis[0].env, pis[0].apply, [params], pis[0].cfg.robot.episode_steps,
                       run_ramp(pis[0].cfg))
     for key in ("tracking_error", "smoothness"):
         np.testing.assert_allclose(rows[key], ev[key], rtol=1e-6, err_msg=key)
@@ -57,7 +57,7 @@ def test_cpu_rollout_in_blocks_keeps_every_agent_in_its_place(run_dir, policies,
     ramp = run_ramp(pis[0].cfg)
     monkeypatch.setattr(evaluate, "CPU_EPISODES_PER_BLOCK", 2 * ramp[2])
     params = jax.tree.map(lambda *xs: jnp.stack(xs), *[pi.params for pi in pis + pis[:1]])
-    rows = agent_rows(pis[0].env, pis[0].apply, params, pis[0].cfg.robot.episode_steps, ramp)
+    [rows] = agent_rows(pis[0].env, pis[0].apply, [params], pis[0].cfg.robot.episode_steps, ramp)
     np.testing.assert_allclose(rows["tracking_error"],
                                np.asarray(ev["tracking_error"])[[0, 1, 0]], rtol=1e-6)
 
