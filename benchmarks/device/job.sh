@@ -12,6 +12,8 @@
 # noise4d: KAMMA 4D with only DR's observation noise, with and without the privileged critic (10
 # agents, one program, ~5 min); dr4d2x: dr4d with twice
 # the training episodes (is DR's nominal cost a budget the randomised task needs? ~8 min);
+# drdefault: the DR presets as they are now (fine inputs, CAPS, privileged critic), KAMMA-GV and
+# KAMMA 4D, 5 seeds each (configs/grids/dr-default.yaml; 10 agents, ~7 min);
 # throughput, cone: the trainer at 64 vs 16 updates and the friction cones' cost; diagnosis:
 # issue 10's single-mechanism rows beside their thesis baseline (60 agents; diagnosis1 and
 # diagnosis2: its two halves, each with the baseline, 30 and 35 agents); ablation: the
@@ -51,6 +53,7 @@ for s in $(cat $S/steps); do
     dr4d) grid dr4d dr --variants kamma-dr ;;
     noise4d) grid noise4d dr --variants kamma-noise-dr kamma-noise-dr-asym ;;
     dr4d2x) grid dr4d2x dr --variants kamma-dr --episodes 10000 ;;
+    drdefault) grid drdefault dr-default ;;
     throughput) step throughput python3 -m benchmarks.trainer_throughput --envs 256 --updates 64 16 \
       --iterations 20 --json $S/trainer_throughput.json ;;
     cone) step cone python3 -m benchmarks.friction_cone --envs 256 4096 65536 --steps 10 --repeats 5 \

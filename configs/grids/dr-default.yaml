@@ -1,0 +1,17 @@
+# Issue 12 on the current project default: the DR presets as a user trains them (configs/dr/:
+# fine inputs, CAPS temporal term, averaged actor, privileged critic), KAMMA-GV and KAMMA 4D,
+# 5 seeds each in one program. Their non-DR twins are seeds 20-24 of results/gpu-project-default
+# (configs/kamma-gv.yaml and configs/kamma.yaml, the same seeds). At small size this learner was
+# level with the Controller on the shift suite (results/small-cpu-asym-dr). Evaluate each on the
+# shift suite afterwards (python -m kamma_jax.evaluate RUN --suite robustness).
+name: dr-default
+seeds: 5
+seed: 20
+set:
+  - train.checkpoint_every=1000000
+  - train.checkpoint_replay=false
+variants:
+  kamma-gv-dr: configs/dr/kamma-gv.yaml
+  kamma-dr: configs/dr/kamma.yaml
+tables:
+  dr: [kamma-gv-dr, kamma-dr, controller]
