@@ -111,10 +111,24 @@ def main() -> None:
         policy = (lambda o: jnp.ones(4)) if full else e.expert_action
         return np.asarray(jax.jit(lambda: episode_from_rest(e, policy, 1.5, 100))()[0])
 
+    newton1 = SkidSteerEnv(dataclasses.replace(p, solver_iterations=1, ls_iterations=4),
+                           TaskParams(action_dim=4))
     for name, e in (("sphere 4/8 vs sphere 100/50 (MuJoCo default)", env),
+                    ("sphere 1/4 vs sphere 100/50", newton1),
                     ("cylinder 4/8 vs sphere 100/50", cyl)):
         d = [np.max(np.abs(episode(e, full) - episode(ref, full))) for full in (True, False)]
         print(f"{name}: full torque {d[0]:.2e} m/s, expert at 1.5 m/s {d[1]:.2e} m/s")
+    front_only = jnp.array([1.0, -1.0, 1.0, -1.0])  # full torque on the front wheels only
+    slide = [dataclasses.replace(p, friction=0.03, solver_iterations=i, ls_iterations=ls)
+             for i, ls in ((100, 50), (4, 8), (1, 4))]
+
+    def front_episode(q: RobotParams) -> np.ndarray:
+        e = SkidSteerEnv(q, TaskParams(action_dim=4))
+        return np.asarray(jax.jit(lambda: episode_from_rest(e, lambda o: front_only, 1.5, 100))()[0])
+
+    v = [front_episode(q) for q in slide]
+    print(f"sliding (mu 0.03, front wheels at full torque, rear free) vs 100/50: 4/8 "
+          f"{np.max(np.abs(v[1] - v[0])):.2e} m/s, 1/4 {np.max(np.abs(v[2] - v[0])):.2e} m/s")
 
     cone_section(p)
 
