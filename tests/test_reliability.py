@@ -269,9 +269,10 @@ def test_corrupt_checkpoint_is_one_line_and_deleting_it_falls_back(short_referen
     run_dir = tmp_path / "corrupt-cli"
     shutil.copytree(short_reference, run_dir)
     (run_dir / "summary.json").unlink()  # as if stopped after the last checkpoint
-    data = sorted((run_dir / "checkpoints" / "8" / "state").rglob("d/*"),
-                  key=lambda p: p.stat().st_size)[-1]
-    data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
+    # Every array data file cut in half: which one a restore reads first depends on the file
+    # system's order, so cutting one file only (the largest) did not always break the restore.
+    for data in (run_dir / "checkpoints" / "8" / "state").rglob("d/*"):
+        data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
     out = run("--resume", str(run_dir))
     assert out.returncode == 2 and "Traceback" not in out.stderr
     last = out.stderr.splitlines()[-1]
