@@ -9,6 +9,7 @@ comes from benchmarks/env_throughput.py).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -107,9 +108,11 @@ def main() -> None:
                        TaskParams(action_dim=4))
     cyl = SkidSteerEnv(dataclasses.replace(p, wheel_geom="cylinder"), TaskParams(action_dim=4))
 
-    def episode(e: SkidSteerEnv, full: bool) -> np.ndarray:
-        policy = (lambda o: jnp.ones(4)) if full else e.expert_action
+    def speeds(e: SkidSteerEnv, policy: Callable[[jax.Array], jax.Array]) -> np.ndarray:
         return np.asarray(jax.jit(lambda: episode_from_rest(e, policy, 1.5, 100))()[0])
+
+    def episode(e: SkidSteerEnv, full: bool) -> np.ndarray:
+        return speeds(e, (lambda o: jnp.ones(4)) if full else e.expert_action)
 
     newton1 = SkidSteerEnv(dataclasses.replace(p, solver_iterations=1, ls_iterations=4),
                            TaskParams(action_dim=4))
@@ -121,12 +124,7 @@ def main() -> None:
     front_only = jnp.array([1.0, -1.0, 1.0, -1.0])  # full torque on the front wheels only
     slide = [dataclasses.replace(p, friction=0.03, solver_iterations=i, ls_iterations=ls)
              for i, ls in ((100, 50), (4, 8), (1, 4))]
-
-    def front_episode(q: RobotParams) -> np.ndarray:
-        e = SkidSteerEnv(q, TaskParams(action_dim=4))
-        return np.asarray(jax.jit(lambda: episode_from_rest(e, lambda o: front_only, 1.5, 100))()[0])
-
-    v = [front_episode(q) for q in slide]
+    v = [speeds(SkidSteerEnv(q, TaskParams(action_dim=4)), lambda o: front_only) for q in slide]
     print(f"sliding (mu 0.03, front wheels at full torque, rear free) vs 100/50: 4/8 "
           f"{np.max(np.abs(v[1] - v[0])):.2e} m/s, 1/4 {np.max(np.abs(v[2] - v[0])):.2e} m/s")
 

@@ -114,7 +114,7 @@ def test_a_seed_alone_lives_the_episodes_it_lives_in_a_pack(tiny_trainer, tiny_c
     commands, headings and noise: differences of order 0.1 to 1."""
     specs = stack_specs([AgentSpec.from_config(tiny_cfg, 2)])
     state = tiny_trainer.init(specs)
-    packed_agent, packed_replay = three_seeds.first_chunk
+    packed_replay = three_seeds.first_chunk[1]
     init = jax.device_get(tiny_trainer.init(three_seeds.specs).agent)
     for a, b in zip(leaves(state.agent), leaves(init), strict=True):
         np.testing.assert_array_equal(a[0], b[1])
