@@ -3,15 +3,21 @@
 Under jax.distributed every process writes its own agents' shards into the same checkpoint
 (orbax multi-process: one folder per step, `ocdbt.process_I/` per process, process 0 writes the
 metadata and commits); any process count, one included, restores it.
+
+A single-process save also stores a CRC-32 of each item's arrays in the metadata and a restore
+checks it: orbax's zstd chunks carry no checksum, so a flipped byte in a data file would
+otherwise restore as silently different weights (measured: docs/reliability.md).
 """
 
 from __future__ import annotations
 
 import logging
+import zlib
 from pathlib import Path
 from typing import Any
 
 import jax
+import numpy as np
 import orbax.checkpoint as ocp
 
 from kamma_jax.errors import UserError, one_line, only_main_thread_output
@@ -48,13 +54,27 @@ def _split(state: TrainState, with_replay: bool) -> dict[str, Any]:
     return items
 
 
+def _checksums(items: dict[str, dict[str, Any]]) -> dict[str, int]:
+    """CRC-32 of each item's leaf names and bytes, in key order (orbax restores dicts sorted)."""
+    sums = {}
+    for item, flat in items.items():
+        crc = 0
+        for key, x in sorted(flat.items()):
+            crc = zlib.crc32(key.encode(), crc)
+            crc = zlib.crc32(np.ascontiguousarray(jax.device_get(x)).view(np.uint8), crc)
+        sums[item] = crc
+    return sums
+
+
 def save(mngr: ocp.CheckpointManager, step: int, state: TrainState, meta: dict[str, Any],
          with_replay: bool) -> None:
     """Write `state` (optionally without the replay items) and JSON metadata under `step`; every
     process calls it with the global (agent-sharded) state, one process with host copies."""
-    items = _split(state if jax.process_count() > 1 else jax.device_get(state), with_replay)
+    single = jax.process_count() == 1
+    items = _split(jax.device_get(state) if single else state, with_replay)
     args = {k: ocp.args.StandardSave(v) for k, v in items.items()}
-    args["meta"] = ocp.args.JsonSave(meta)
+    meta = {k: v for k, v in meta.items() if k != "checksums"}  # a resumed run's old ones
+    args["meta"] = ocp.args.JsonSave({**meta, "checksums": _checksums(items)} if single else meta)
     absl_log = logging.getLogger("absl")  # orbax logs a failed write's traceback from its thread
     level = absl_log.level
     absl_log.setLevel(logging.CRITICAL)
@@ -90,19 +110,27 @@ def read_meta(mngr: ocp.CheckpointManager, step: int) -> dict[str, Any]:
 def restore(mngr: ocp.CheckpointManager, step: int, template: TrainState) -> TrainState:
     """Restore checkpoint `step` into the structure of `template` (a freshly initialised state).
 
-    Without stored replay items the template's empty buffer is kept (count reset to 0).
+    Without stored replay items the template's empty buffer is kept (count reset to 0). Where the
+    metadata holds checksums (single-process saves) and this is one process, they are checked.
     """
     has_replay = (Path(mngr.directory) / str(step) / "replay").exists()
     abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, _split(template, has_replay))
     args = {k: ocp.args.StandardRestore(v) for k, v in abstract.items()}
+    args["meta"] = ocp.args.JsonRestore()
+    bad = (f"checkpoint {step} in {mngr.directory} is incomplete, corrupt or from another kamma_jax "
+           "version ({}); delete that step's folder to fall back to an earlier one")
     try:
         with only_main_thread_output():
             out = mngr.restore(step, args=ocp.args.Composite(**args))
     except Exception as err:
-        raise CheckpointError(
-            f"checkpoint {step} in {mngr.directory} is incomplete, corrupt or from another kamma_jax "
-            f"version ({type(err).__name__}: {one_line(err)}); delete that step's folder to fall back to an "
-            "earlier one") from err
+        raise CheckpointError(bad.format(f"{type(err).__name__}: {one_line(err)}")) from err
+    stored = out["meta"].get("checksums")
+    if stored and jax.process_count() == 1:
+        found = _checksums({k: out[k] for k in abstract})
+        wrong = [k for k in abstract if found[k] != stored.get(k)]
+        if wrong:
+            raise CheckpointError(bad.format(f"the {' and '.join(wrong)} arrays do not match the "
+                                             "checksum written with them"))
     state = _unflat(template.replace(replay=template.replay.replace(data=None)), out["state"])
     if has_replay:
         data = _unflat(template.replay.data, out["replay"])

@@ -303,6 +303,38 @@ def test_a_failed_checkpoint_write_is_a_clear_error(tiny_cfg, tiny_trainer, tmp_
                               "(OSError: [Errno 28] No space left on device)")
 
 
+def test_a_flipped_byte_in_any_checkpoint_file_never_restores_other_values(tiny_cfg, tiny_trainer,
+                                                                          tmp_path):
+    """orbax's zstd chunks carry no checksum: without the CRC-32 in the metadata, a flipped byte
+    in 4 of 12 used data files restored silently different weights (measured 2026-12-20).
+    Every flip must now either leave what is read unchanged or be refused."""
+    from kamma_jax import checkpointing
+    from kamma_jax.trainer import AgentSpec, stack_specs
+
+    state = tiny_trainer.init(stack_specs([AgentSpec.from_config(tiny_cfg, 0)]))
+    saved = tmp_path / "saved"
+    checkpointing.save(checkpointing.manager(saved, 1), 1, state, {}, with_replay=True)
+    want = [np.asarray(x) for x in jax.tree.leaves(jax.device_get(state))]
+    files = sorted(p.relative_to(saved) for p in saved.rglob("d/*"))
+    refused = 0
+    for rel in files:
+        copy = tmp_path / "copy"
+        shutil.rmtree(copy, ignore_errors=True)
+        shutil.copytree(saved, copy)
+        data = bytearray((copy / rel).read_bytes())
+        data[len(data) // 2] ^= 0xFF
+        (copy / rel).write_bytes(bytes(data))
+        try:
+            got = checkpointing.restore(checkpointing.manager(copy, 1), 1, state)
+        except checkpointing.CheckpointError as err:
+            assert "delete that step's folder" in str(err)
+            refused += 1
+            continue
+        for a, b in zip(want, jax.tree.leaves(got), strict=True):
+            np.testing.assert_array_equal(a, np.asarray(b), err_msg=f"flipped byte in {rel}")
+    assert len(files) >= 4 and refused >= 2  # the state's and the replay's data were read
+
+
 def test_a_stop_swallowed_by_an_ignoring_callback_stops_at_the_next_phase():
     """The handler raises wherever the main thread is; inside JAX's garbage-collection hook
     (during compilation) that exception is printed and dropped. The next phase change stops."""
