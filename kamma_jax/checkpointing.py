@@ -54,16 +54,14 @@ def _split(state: TrainState, with_replay: bool) -> dict[str, Any]:
     return items
 
 
-def _checksums(items: dict[str, dict[str, Any]]) -> dict[str, int]:
-    """CRC-32 of each item's leaf names and bytes, in key order (orbax restores dicts sorted)."""
-    sums = {}
-    for item, flat in items.items():
-        crc = 0
-        for key, x in sorted(flat.items()):
-            crc = zlib.crc32(key.encode(), crc)
-            crc = zlib.crc32(np.ascontiguousarray(jax.device_get(x)).view(np.uint8), crc)
-        sums[item] = crc
-    return sums
+def tree_crc32(tree: Any) -> int:
+    """CRC-32 of a tree's leaf paths and bytes (host copies), in JAX's flattening order (dict
+    keys sorted, so a tree orbax restores as a dict gives the same sum)."""
+    crc = 0
+    for path, x in jax.tree_util.tree_flatten_with_path(tree)[0]:
+        crc = zlib.crc32(jax.tree_util.keystr(path).encode(), crc)
+        crc = zlib.crc32(np.ascontiguousarray(jax.device_get(x)).view(np.uint8), crc)
+    return crc
 
 
 def save(mngr: ocp.CheckpointManager, step: int, state: TrainState, meta: dict[str, Any],
@@ -74,7 +72,9 @@ def save(mngr: ocp.CheckpointManager, step: int, state: TrainState, meta: dict[s
     items = _split(jax.device_get(state) if single else state, with_replay)
     args = {k: ocp.args.StandardSave(v) for k, v in items.items()}
     meta = {k: v for k, v in meta.items() if k != "checksums"}  # a resumed run's old ones
-    args["meta"] = ocp.args.JsonSave({**meta, "checksums": _checksums(items)} if single else meta)
+    if single:
+        meta["checksums"] = {k: tree_crc32(v) for k, v in items.items()}
+    args["meta"] = ocp.args.JsonSave(meta)
     absl_log = logging.getLogger("absl")  # orbax logs a failed write's traceback from its thread
     level = absl_log.level
     absl_log.setLevel(logging.CRITICAL)
@@ -126,8 +126,7 @@ def restore(mngr: ocp.CheckpointManager, step: int, template: TrainState) -> Tra
         raise CheckpointError(bad.format(f"{type(err).__name__}: {one_line(err)}")) from err
     stored = out["meta"].get("checksums")
     if stored and jax.process_count() == 1:
-        found = _checksums({k: out[k] for k in abstract})
-        wrong = [k for k in abstract if found[k] != stored.get(k)]
+        wrong = [k for k in abstract if tree_crc32(out[k]) != stored.get(k)]
         if wrong:
             raise CheckpointError(bad.format(f"the {' and '.join(wrong)} arrays do not match the "
                                              "checksum written with them"))

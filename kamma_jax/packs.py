@@ -149,12 +149,17 @@ def restore_policy(run: RunDir, pack: Pack) -> Any:
         raise UserError(f"{run.root} has no saved policy yet (it is written when training "
                         f"ends); finish the run with python train.py --resume {run.root}")
     template = jax.eval_shape(pack.trainer.init, pack.specs).agent.shipped_params
+    again = f"delete it and run python train.py --resume {run.root} to write it again"
     try:
-        return ocp.StandardCheckpointer().restore(run.policy.absolute(), template)
+        params = ocp.StandardCheckpointer().restore(run.policy.absolute(), template)
     except Exception as err:  # orbax raises many types for unreadable files
         raise UserError(f"{run.policy} is unreadable ({type(err).__name__}: {one_line(err)}); "
-                        f"delete it and run python train.py --resume {run.root} to write it "
-                        "again") from None
+                        f"{again}") from None
+    info = json.loads(run.policy_info.read_text()) if run.policy_info.is_file() else {}
+    if "checksum" in info and checkpointing.tree_crc32(params) != info["checksum"]:
+        raise UserError(f"{run.policy} is corrupt: its weights do not match the checksum in "
+                        f"{run.policy_info.name}; {again}")
+    return params
 
 
 def load_run(run_dir: str | Path) -> LoadedRun:

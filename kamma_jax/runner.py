@@ -380,7 +380,8 @@ def save_policy(run: RunDir, state: TrainState, pack: Pack) -> None:
     import orbax.checkpoint as ocp
 
     ckpt = ocp.StandardCheckpointer()
-    ckpt.save(run.policy.absolute(), distributed.gather(state.agent.shipped_params), force=True)
+    params = distributed.gather(state.agent.shipped_params)
+    ckpt.save(run.policy.absolute(), params, force=True)
     ckpt.wait_until_finished()
     masks = distributed.gather(pack.specs.action_mask)
     if not distributed.primary():
@@ -391,4 +392,5 @@ def save_policy(run: RunDir, state: TrainState, pack: Pack) -> None:
         "labels": pack.labels, "hidden": list(pack.cfg.agent.hidden),
         "action_dims": [int(m.sum()) for m in masks],
         "observation": "v_cmd, omega_cmd, e_v, e_omega, a_v, a_omega",
-        "torques": "fl, rl, fr, rr in N m, within [robot.torque_min, robot.torque_max]"})
+        "torques": "fl, rl, fr, rr in N m, within [robot.torque_min, robot.torque_max]",
+        "checksum": checkpointing.tree_crc32(params)})

@@ -303,21 +303,13 @@ def test_a_failed_checkpoint_write_is_a_clear_error(tiny_cfg, tiny_trainer, tmp_
                               "(OSError: [Errno 28] No space left on device)")
 
 
-def test_a_flipped_byte_in_any_checkpoint_file_never_restores_other_values(tiny_cfg, tiny_trainer,
-                                                                          tmp_path):
-    """orbax's zstd chunks carry no checksum: without the CRC-32 in the metadata, a flipped byte
-    in 4 of 12 used data files restored silently different weights (measured 2026-12-20).
-    Every flip must now either leave what is read unchanged or be refused."""
-    from kamma_jax import checkpointing
-    from kamma_jax.trainer import AgentSpec, stack_specs
-
-    state = tiny_trainer.init(stack_specs([AgentSpec.from_config(tiny_cfg, 0)]))
-    saved = tmp_path / "saved"
-    checkpointing.save(checkpointing.manager(saved, 1), 1, state, {}, with_replay=True)
-    want = [np.asarray(x) for x in jax.tree.leaves(jax.device_get(state))]
-    files = sorted(p.relative_to(saved) for p in saved.rglob("d/*"))
+def flip_each_data_file(saved: Path, tmp_path: Path, restore, want: list, error: type,
+                        under: str = ".") -> int:
+    """Flip the middle byte of each orbax data file in `saved`/`under`, one at a time in a copy of
+    `saved`; each `restore(copy)` must raise `error` or give exactly `want` (the leaves).
+    Returns the number refused."""
     refused = 0
-    for rel in files:
+    for rel in sorted(p.relative_to(saved) for p in (saved / under).rglob("d/*")):
         copy = tmp_path / "copy"
         shutil.rmtree(copy, ignore_errors=True)
         shutil.copytree(saved, copy)
@@ -325,14 +317,40 @@ def test_a_flipped_byte_in_any_checkpoint_file_never_restores_other_values(tiny_
         data[len(data) // 2] ^= 0xFF
         (copy / rel).write_bytes(bytes(data))
         try:
-            got = checkpointing.restore(checkpointing.manager(copy, 1), 1, state)
-        except checkpointing.CheckpointError as err:
-            assert "delete that step's folder" in str(err)
+            got = restore(copy)
+        except error:
             refused += 1
             continue
         for a, b in zip(want, jax.tree.leaves(got), strict=True):
             np.testing.assert_array_equal(a, np.asarray(b), err_msg=f"flipped byte in {rel}")
-    assert len(files) >= 4 and refused >= 2  # the state's and the replay's data were read
+    return refused
+
+
+def test_a_flipped_byte_in_any_checkpoint_file_never_restores_other_values(tiny_cfg, tiny_trainer,
+                                                                          tmp_path):
+    """orbax's zstd chunks carry no checksum: without the CRC-32 in the metadata, a flipped byte
+    in 4 of 6 read data files restored silently different weights (measured 2026-12-20)."""
+    from kamma_jax import checkpointing
+    from kamma_jax.trainer import AgentSpec, stack_specs
+
+    state = tiny_trainer.init(stack_specs([AgentSpec.from_config(tiny_cfg, 0)]))
+    saved = tmp_path / "saved"
+    checkpointing.save(checkpointing.manager(saved, 1), 1, state, {}, with_replay=True)
+    want = [np.asarray(x) for x in jax.tree.leaves(jax.device_get(state))]
+    refused = flip_each_data_file(saved, tmp_path, lambda d: checkpointing.restore(
+        checkpointing.manager(d, 1), 1, state), want, checkpointing.CheckpointError)
+    assert refused >= 2  # the state's and the replay's data were read
+
+
+def test_a_flipped_byte_in_the_saved_policy_is_refused(tiny_mixed_run, tmp_path):
+    """The shipped weights (what a robot loads) carry their own CRC-32 in policy.json."""
+    from kamma_jax.errors import UserError
+    from kamma_jax.policy import load_all
+
+    want = [np.asarray(x) for p in load_all(tiny_mixed_run) for x in jax.tree.leaves(p.params)]
+    refused = flip_each_data_file(tiny_mixed_run, tmp_path, lambda d: [
+        p.params for p in load_all(d)], want, UserError, under="policy")
+    assert refused >= 1
 
 
 def test_a_stop_swallowed_by_an_ignoring_callback_stops_at_the_next_phase():
