@@ -19,7 +19,7 @@ from tqdm import tqdm
 from kamma_jax import checkpointing, distributed
 from kamma_jax import config as C
 from kamma_jax.errors import UserError, one_line
-from kamma_jax.evaluate import evaluate_run
+from kamma_jax.evaluate import CPU_EPISODES_PER_BLOCK, evaluate_run
 from kamma_jax.packs import LoadedRun, Pack, agent_mesh, build_pack, last_actors, shard_agents
 from kamma_jax.run_logging import MetricsLog, history
 from kamma_jax.rundir import RunDir, Variant, read_json, read_variants, write_json, write_variants
@@ -199,6 +199,10 @@ def _train(variants: list[Variant], run: RunDir, resume: bool, overwrite: bool, 
     meta = checkpointing.read_meta(mngr, start) if start else {}
     say(f"{cfg.name}: {agents} agent(s) x {cfg.train.num_envs} envs, {n_chunks} chunks of {L} "
         f"iterations" + (f"; continuing after chunk {start}" if start else ""))
+    if cpu_batch_may_hang(agents * cfg.train.num_envs):
+        say(f"warning: {agents * cfg.train.num_envs} envs in one batch on the CPU with jax "
+            f"{jax.__version__} may hang at 0 % CPU (a jaxlib < 0.11 race in batched LAPACK; "
+            "docs/training.md); fewer agents x envs, a GPU or jax >= 0.11 avoid it")
     state = shard_agents(pack.trainer.init(pack.specs), mesh)
     if start:
         state = shard_agents(checkpointing.restore(mngr, start, state), mesh)
@@ -372,6 +376,13 @@ def _summary(run: RunDir, pack: Pack, train_s: float, compile_s: float | None, s
         "processes": distributed.count(),
         "sharded_over_devices": sharded, "final": final,
     }
+
+
+def cpu_batch_may_hang(batch: int) -> bool:
+    """Whether a training batch this large risks jaxlib 0.10's CPU LAPACK race (1,024 envs finished
+    one run in three on 2 cores; 512 and the README command's 256 have not hung)."""
+    return (jax.default_backend() == "cpu" and jax.__version_info__ < (0, 11)
+            and batch > 2 * CPU_EPISODES_PER_BLOCK)
 
 
 def save_policy(run: RunDir, state: TrainState, pack: Pack) -> None:
