@@ -19,7 +19,7 @@ from tqdm import tqdm
 from kamma_jax import checkpointing, distributed
 from kamma_jax import config as C
 from kamma_jax.errors import UserError, one_line
-from kamma_jax.evaluate import CPU_EPISODES_PER_BLOCK, evaluate_run
+from kamma_jax.evaluate import evaluate_run
 from kamma_jax.packs import LoadedRun, Pack, agent_mesh, build_pack, last_actors, shard_agents
 from kamma_jax.run_logging import MetricsLog, history
 from kamma_jax.rundir import RunDir, Variant, read_json, read_variants, write_json, write_variants
@@ -27,6 +27,9 @@ from kamma_jax.trainer import TrainState
 
 UPDATE_WARNING_FRACTION = 0.5
 """A run that did fewer than this fraction of its configured gradient updates is flagged."""
+CPU_BATCH_WARN = 512
+"""Agents x envs above which a CPU run under jax < 0.11 warns of jaxlib 0.10's LAPACK race: 1,024
+envs finished one run in three on 2 cores, 512 and the README command's 256 have not hung."""
 
 class DivergenceError(Exception):
     """Training produced non-finite numbers; the last good checkpoint is kept."""
@@ -379,10 +382,9 @@ def _summary(run: RunDir, pack: Pack, train_s: float, compile_s: float | None, s
 
 
 def cpu_batch_may_hang(batch: int) -> bool:
-    """Whether a training batch this large risks jaxlib 0.10's CPU LAPACK race (1,024 envs finished
-    one run in three on 2 cores; 512 and the README command's 256 have not hung)."""
+    """Whether a training batch of `batch` envs risks that race here (docs/training.md)."""
     return (jax.default_backend() == "cpu" and jax.__version_info__ < (0, 11)
-            and batch > 2 * CPU_EPISODES_PER_BLOCK)
+            and batch > CPU_BATCH_WARN)
 
 
 def save_policy(run: RunDir, state: TrainState, pack: Pack) -> None:
