@@ -205,7 +205,8 @@ def _train(variants: list[Variant], run: RunDir, resume: bool, overwrite: bool, 
     if cpu_batch_may_hang(agents * cfg.train.num_envs):
         say(f"warning: {agents * cfg.train.num_envs} envs in one batch on the CPU with jax "
             f"{jax.__version__} may hang at 0 % CPU (a jaxlib < 0.11 race in batched LAPACK; "
-            "docs/training.md); fewer agents x envs, a GPU or jax >= 0.11 avoid it")
+            "docs/training.md); one core (taskset -c 0 python ...), fewer agents x envs, a GPU "
+            "or jax >= 0.11 avoid it")
     state = shard_agents(pack.trainer.init(pack.specs), mesh)
     if start:
         state = shard_agents(checkpointing.restore(mngr, start, state), mesh)
