@@ -326,6 +326,8 @@ def flip_each_data_file(saved: Path, tmp_path: Path, restore, want: list, error:
     return refused
 
 
+# A refused restore leaves orbax's read tasks to finish on a closed event loop (harmless).
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_a_flipped_byte_in_any_checkpoint_file_never_restores_other_values(tiny_cfg, tiny_trainer,
                                                                           tmp_path):
     """orbax's zstd chunks carry no checksum: without the CRC-32 in the metadata, a flipped byte
@@ -342,6 +344,8 @@ def test_a_flipped_byte_in_any_checkpoint_file_never_restores_other_values(tiny_
     assert refused >= 2  # the state's and the replay's data were read
 
 
+# A refused restore leaves orbax's read tasks to finish on a closed event loop (harmless).
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_a_flipped_byte_in_the_saved_policy_is_refused(tiny_mixed_run, tmp_path):
     """The shipped weights (what a robot loads) carry their own CRC-32 in policy.json."""
     from kamma_jax.errors import UserError
