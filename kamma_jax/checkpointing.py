@@ -58,9 +58,9 @@ def tree_crc32(tree: Any) -> int:
     """CRC-32 of a tree's leaf paths and bytes (host copies), in JAX's flattening order (dict
     keys sorted, so a tree orbax restores as a dict gives the same sum)."""
     crc = 0
-    for path, x in jax.tree_util.tree_flatten_with_path(tree)[0]:
+    for path, x in jax.tree_util.tree_flatten_with_path(jax.device_get(tree))[0]:
         crc = zlib.crc32(jax.tree_util.keystr(path).encode(), crc)
-        crc = zlib.crc32(np.ascontiguousarray(jax.device_get(x)).view(np.uint8), crc)
+        crc = zlib.crc32(np.ascontiguousarray(x).view(np.uint8), crc)
     return crc
 
 
