@@ -20,7 +20,7 @@ from kamma_jax import config as C
 from kamma_jax.envs import SkidSteerEnv
 from kamma_jax.errors import UserError, one_line
 from kamma_jax.run_logging import history
-from kamma_jax.rundir import RunDir, Variant, read_variants
+from kamma_jax.rundir import RunDir, Variant, read_json, read_variants
 from kamma_jax.trainer import AgentSpec, Trainer, TrainState, actor_period, stack_specs
 
 STATIC_AGENT_FIELDS = ("hidden", "actor_lr", "critic_lr", "batch_size", "updates_per_step",
@@ -155,7 +155,14 @@ def restore_policy(run: RunDir, pack: Pack) -> Any:
     except Exception as err:  # orbax raises many types for unreadable files
         raise UserError(f"{run.policy} is unreadable ({type(err).__name__}: {one_line(err)}); "
                         f"{again}") from None
-    info = json.loads(run.policy_info.read_text()) if run.policy_info.is_file() else {}
+    try:
+        info = json.loads(run.policy_info.read_text()) if run.policy_info.is_file() else {}
+    except (OSError, ValueError) as err:  # the weights cannot be checked against their sum
+        raise UserError(f"{run.policy_info} is unreadable ({type(err).__name__}: "
+                        f"{one_line(err)}); {again}") from None
+    if not isinstance(info, dict):
+        raise UserError(f"{run.policy_info} holds {type(info).__name__}, not the policy's "
+                        f"description; {again}")
     if "checksum" in info and checkpointing.tree_crc32(params) != info["checksum"]:
         raise UserError(f"{run.policy} is corrupt: its weights do not match the checksum in "
                         f"{run.policy_info.name}; {again}")
@@ -173,8 +180,12 @@ def load_run(run_dir: str | Path) -> LoadedRun:
         if not (run.summary.is_file() and run.policy.is_dir()):
             raise UserError(f"{run.checkpoints} holds no complete checkpoint yet; let the run "
                             f"write one (python train.py --resume {run.root})")
+        summary = read_json(run.summary)
+        if not isinstance(summary, dict) or "iterations" not in summary:
+            raise UserError(f"{run.summary} is unreadable or lacks 'iterations' and {run.checkpoints}"
+                            f" holds no checkpoint to count them from; restore the file from a copy")
         params, last = restore_policy(run, pack), None  # the online actors went with the state
-        iterations = int(json.loads(run.summary.read_text())["iterations"])
+        iterations = int(summary["iterations"])
     else:
         mngr = checkpointing.manager(run.checkpoints, pack.cfg.train.keep_checkpoints)
         state = checkpointing.restore(mngr, step, pack.trainer.init(pack.specs))

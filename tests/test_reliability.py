@@ -357,6 +357,35 @@ def test_a_flipped_byte_in_the_saved_policy_is_refused(tiny_mixed_run, tmp_path)
     assert refused >= 1
 
 
+@pytest.mark.parametrize("damage", ["cut", "list"])
+def test_a_damaged_policy_description_is_a_one_line_error(tiny_mixed_run, tmp_path, damage):
+    """policy.json holds the weights' checksum: unreadable, it must not skip the check or end in
+    a JSON traceback."""
+    from kamma_jax.errors import UserError
+    from kamma_jax.policy import load_all
+
+    run = tmp_path / "run"
+    shutil.copytree(tiny_mixed_run, run)
+    info = run / "policy.json"
+    text = info.read_text()
+    info.write_text(text[: len(text) // 2] if damage == "cut" else "[]")
+    with pytest.raises(UserError, match=r"policy\.json (is unreadable|holds list).*delete it"):
+        load_all(run)
+
+
+def test_a_pruned_run_with_a_damaged_summary_is_a_one_line_error(tiny_mixed_run, tmp_path):
+    """Without checkpoints (a results directory), summary.json alone counts the iterations."""
+    from kamma_jax.errors import UserError
+    from kamma_jax.packs import load_run
+
+    run = tmp_path / "run"
+    shutil.copytree(tiny_mixed_run, run, ignore=shutil.ignore_patterns("checkpoints"))
+    assert load_run(run).iterations > 0
+    (run / "summary.json").write_text("{")
+    with pytest.raises(UserError, match=r"summary\.json is unreadable.*no checkpoint"):
+        load_run(run)
+
+
 def test_a_stop_swallowed_by_an_ignoring_callback_stops_at_the_next_phase():
     """The handler raises wherever the main thread is; inside JAX's garbage-collection hook
     (during compilation) that exception is printed and dropped. The next phase change stops."""
