@@ -4,7 +4,6 @@ directory, with their agents laid out over the devices."""
 from __future__ import annotations
 
 import dataclasses
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -155,14 +154,9 @@ def restore_policy(run: RunDir, pack: Pack) -> Any:
     except Exception as err:  # orbax raises many types for unreadable files
         raise UserError(f"{run.policy} is unreadable ({type(err).__name__}: {one_line(err)}); "
                         f"{again}") from None
-    try:
-        info = json.loads(run.policy_info.read_text()) if run.policy_info.is_file() else {}
-    except (OSError, ValueError) as err:  # the weights cannot be checked against their sum
-        raise UserError(f"{run.policy_info} is unreadable ({type(err).__name__}: "
-                        f"{one_line(err)}); {again}") from None
-    if not isinstance(info, dict):
-        raise UserError(f"{run.policy_info} holds {type(info).__name__}, not the policy's "
-                        f"description; {again}")
+    info = read_json(run.policy_info) if run.policy_info.is_file() else {}
+    if not isinstance(info, dict):  # the weights cannot be checked against their sum
+        raise UserError(f"{run.policy_info} is unreadable or not a JSON object; {again}")
     if "checksum" in info and checkpointing.tree_crc32(params) != info["checksum"]:
         raise UserError(f"{run.policy} is corrupt: its weights do not match the checksum in "
                         f"{run.policy_info.name}; {again}")

@@ -369,7 +369,7 @@ def test_a_damaged_policy_description_is_a_one_line_error(tiny_mixed_run, tmp_pa
     info = run / "policy.json"
     text = info.read_text()
     info.write_text(text[: len(text) // 2] if damage == "cut" else "[]")
-    with pytest.raises(UserError, match=r"policy\.json (is unreadable|holds list).*delete it"):
+    with pytest.raises(UserError, match=r"policy\.json is unreadable.*delete it"):
         load_all(run)
 
 
