@@ -96,19 +96,15 @@ def latest_step(directory: Path) -> int | None:
     return max(ocp.path.step.checkpoint_steps(Path(directory).absolute()), default=None)
 
 
-def read_meta(mngr: ocp.CheckpointManager, step: int) -> dict[str, Any]:
-    """The JSON metadata of checkpoint `step`."""
-    try:
-        with only_main_thread_output():
-            return mngr.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))["meta"]
-    except Exception as err:  # orbax raises many types for unreadable files
-        raise CheckpointError(f"checkpoint {step} in {mngr.directory} cannot be read "
-                              f"({type(err).__name__}: {one_line(err)}); delete that step's "
-                              "folder to fall back to an earlier one") from err
-
-
 def restore(mngr: ocp.CheckpointManager, step: int, template: TrainState) -> TrainState:
-    """Restore checkpoint `step` into the structure of `template` (a freshly initialised state).
+    """Restore checkpoint `step` into the structure of `template` (a freshly initialised state)."""
+    return restore_with_meta(mngr, step, template)[0]
+
+
+def restore_with_meta(mngr: ocp.CheckpointManager, step: int,
+                      template: TrainState) -> tuple[TrainState, dict[str, Any]]:
+    """Checkpoint `step` restored into the structure of `template`, and its JSON metadata (one
+    read of the step's folder).
 
     Without stored replay items the template's empty buffer is kept (count reset to 0). Where the
     metadata holds checksums (single-process saves) and this is one process, they are checked.
@@ -133,5 +129,5 @@ def restore(mngr: ocp.CheckpointManager, step: int, template: TrainState) -> Tra
     state = _unflat(template.replace(replay=template.replay.replace(data=None)), out["state"])
     if has_replay:
         data = _unflat(template.replay.data, out["replay"])
-        return state.replace(replay=state.replay.replace(data=data))
-    return state.replace(replay=template.replay)
+        return state.replace(replay=state.replay.replace(data=data)), out["meta"]
+    return state.replace(replay=template.replay), out["meta"]

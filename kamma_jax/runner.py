@@ -199,7 +199,6 @@ def _train(variants: list[Variant], run: RunDir, resume: bool, overwrite: bool, 
     pack.specs = shard_agents(pack.specs, mesh)
     mngr = checkpointing.manager(run.checkpoints, cfg.train.keep_checkpoints)
     start = mngr.latest_step() or 0
-    meta = checkpointing.read_meta(mngr, start) if start else {}
     say(f"{cfg.name}: {agents} agent(s) x {cfg.train.num_envs} envs, {n_chunks} chunks of {L} "
         f"iterations" + (f"; continuing after chunk {start}" if start else ""))
     if cpu_batch_may_hang(agents * cfg.train.num_envs):
@@ -207,9 +206,10 @@ def _train(variants: list[Variant], run: RunDir, resume: bool, overwrite: bool, 
             f"{jax.__version__} may hang at 0 % CPU (a jaxlib < 0.11 race in batched LAPACK; "
             "docs/training.md); one core (taskset -c 0 python ...), fewer agents x envs, a GPU "
             "or jax >= 0.11 avoid it")
-    state = shard_agents(pack.trainer.init(pack.specs), mesh)
+    state, meta = shard_agents(pack.trainer.init(pack.specs), mesh), {}
     if start:
-        state = shard_agents(checkpointing.restore(mngr, start, state), mesh)
+        state, meta = checkpointing.restore_with_meta(mngr, start, state)
+        state = shard_agents(state, mesh)
     train_s, compile_s = meta.get("train_s", 0.0), meta.get("compile_s")
     sessions = meta.get("sessions", 0) + 1
     if start < n_chunks:

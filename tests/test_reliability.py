@@ -344,6 +344,23 @@ def test_a_flipped_byte_in_any_checkpoint_file_never_restores_other_values(tiny_
     assert refused >= 2  # the state's and the replay's data were read
 
 
+def test_a_checkpoint_restores_with_its_metadata_and_refuses_without_it(tiny_cfg, tiny_trainer,
+                                                                        tmp_path):
+    """A resume reads the step's folder once: the arrays and the metadata written beside them;
+    without meta/ it stops with the one-line checkpoint error, not a KeyError later."""
+    from kamma_jax import checkpointing
+    from kamma_jax.trainer import AgentSpec, stack_specs
+
+    state = tiny_trainer.init(stack_specs([AgentSpec.from_config(tiny_cfg, 0)]))
+    mngr = checkpointing.manager(tmp_path / "saved", 1)
+    checkpointing.save(mngr, 1, state, {"train_s": 12.5, "sessions": 3}, with_replay=False)
+    _, meta = checkpointing.restore_with_meta(mngr, 1, state)
+    assert (meta["train_s"], meta["sessions"]) == (12.5, 3)
+    shutil.rmtree(tmp_path / "saved" / "1" / "meta")
+    with pytest.raises(checkpointing.CheckpointError, match=r"checkpoint 1 in .*KeyError.*meta"):
+        checkpointing.restore_with_meta(checkpointing.manager(tmp_path / "saved", 1), 1, state)
+
+
 # A refused restore leaves orbax's read tasks to finish on a closed event loop (harmless).
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_a_flipped_byte_in_the_saved_policy_is_refused(tiny_mixed_run, tmp_path):
