@@ -23,13 +23,10 @@ from kamma_jax.evaluate import evaluate_run
 from kamma_jax.packs import LoadedRun, Pack, agent_mesh, build_pack, last_actors, shard_agents
 from kamma_jax.run_logging import MetricsLog, history
 from kamma_jax.rundir import RunDir, Variant, read_json, read_variants, write_json, write_variants
-from kamma_jax.trainer import TrainState
+from kamma_jax.trainer import CPU_SAFE_BATCH, TrainState
 
 UPDATE_WARNING_FRACTION = 0.5
 """A run that did fewer than this fraction of its configured gradient updates is flagged."""
-CPU_BATCH_WARN = 512
-"""Agents x envs above which a CPU run under jax < 0.11 warns of jaxlib 0.10's LAPACK race: 1,024
-envs finished one run in three on 2 cores, 512 and the README command's 256 have not hung."""
 
 class DivergenceError(Exception):
     """Training produced non-finite numbers; the last good checkpoint is kept."""
@@ -201,10 +198,11 @@ def _train(variants: list[Variant], run: RunDir, resume: bool, overwrite: bool, 
     start = mngr.latest_step() or 0
     say(f"{cfg.name}: {agents} agent(s) x {cfg.train.num_envs} envs, {n_chunks} chunks of {L} "
         f"iterations" + (f"; continuing after chunk {start}" if start else ""))
-    if cpu_batch_may_hang(agents * cfg.train.num_envs):
-        say(f"warning: {agents * cfg.train.num_envs} envs in one batch on the CPU with jax "
-            f"{jax.__version__} may hang at 0 % CPU (a jaxlib < 0.11 race in batched LAPACK; "
-            "docs/training.md); one core (taskset -c 0 python ...), fewer agents x envs, a GPU "
+    if cpu_batch_may_hang(agents):
+        say(f"warning: {agents} agents in one program on the CPU with jax {jax.__version__} "
+            f"step more than {CPU_SAFE_BATCH} envs in one batch even one env at a time, which "
+            "may hang at 0 % CPU (a jaxlib < 0.11 race in batched LAPACK; docs/training.md); "
+            "one core (taskset -c 0 python ...), fewer agents per program (the grid's --max-agents), a GPU "
             "or jax >= 0.11 avoid it")
     state, meta = shard_agents(pack.trainer.init(pack.specs), mesh), {}
     if start:
@@ -382,10 +380,12 @@ def _summary(run: RunDir, pack: Pack, train_s: float, compile_s: float | None, s
     }
 
 
-def cpu_batch_may_hang(batch: int) -> bool:
-    """Whether a training batch of `batch` envs risks that race here (docs/training.md)."""
+def cpu_batch_may_hang(agents: int) -> bool:
+    """Whether `agents` packed agents risk jaxlib 0.10's CPU LAPACK race here: the trainer steps
+    envs in blocks of at most CPU_SAFE_BATCH over all agents (`trainer.env_block`), which more
+    agents than that exceed with one env each (docs/training.md)."""
     return (jax.default_backend() == "cpu" and jax.__version_info__ < (0, 11)
-            and batch > CPU_BATCH_WARN)
+            and agents > CPU_SAFE_BATCH)
 
 
 def save_policy(run: RunDir, state: TrainState, pack: Pack) -> None:

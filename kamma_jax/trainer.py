@@ -34,6 +34,36 @@ from kamma_jax.ddpg import DDPG, AgentState, CoreParams, PolicyParams
 
 WHEELS = ("fl", "rl", "fr", "rr")
 SLOTS = 4
+CPU_SAFE_BATCH = 512
+"""Most envs (over all packed agents) one batched physics step takes on the CPU under jaxlib < 0.11:
+larger batches of MJX's LAPACK Cholesky can hang there (docs/training.md), so the trainer steps
+its envs in blocks below it."""
+
+
+def env_block(agents: int, num_envs: int) -> int | None:
+    """Envs per block of the trainer's physics step: None (all envs in one vmap) unless this is
+    a CPU under jax < 0.11 and `agents` x `num_envs` exceed CPU_SAFE_BATCH; then the largest
+    divisor of `num_envs` that keeps `agents` x block within it (at least 1)."""
+    if (jax.default_backend() != "cpu" or jax.__version_info__ >= (0, 11)
+            or agents * num_envs <= CPU_SAFE_BATCH):
+        return None
+    limit = max(1, CPU_SAFE_BATCH // agents)
+    return max(b for b in range(1, min(limit, num_envs) + 1) if num_envs % b == 0)
+
+
+def blocked_vmap(fn: Callable[..., Any], block: int | None) -> Callable[..., Any]:
+    """`vmap(fn)` over the leading axis, or with `block` a scan over consecutive blocks of that
+    many rows, each a vmap: the same computation per row, in smaller batches (which MJX's
+    physics rounds differently, 1e-5 relative, as it does any other batch size)."""
+    if block is None:
+        return jax.vmap(fn)
+
+    def run(*xs: Any) -> Any:
+        n = jax.tree.leaves(xs)[0].shape[0]
+        blocks = jax.tree.map(lambda x: x.reshape((n // block, block) + x.shape[1:]), xs)
+        ys = jax.lax.map(lambda b: jax.vmap(fn)(*b), blocks)
+        return jax.tree.map(lambda y: y.reshape((n,) + y.shape[2:]), ys)
+    return run
 
 
 def action_maps(action_dim: int) -> tuple[jax.Array, jax.Array, jax.Array]:
@@ -196,9 +226,10 @@ class Trainer:
 
     def _chunk_jit(self, mesh: Mesh | None) -> Callable[..., Any]:
         """The jitted chunk over all agents (state donated; chunk length static)."""
-        return jax.jit(lambda ts, spec, length: agent_map(
-            lambda t, s: self._chunk(t, s, length), mesh)(ts, spec),
-            static_argnums=2, donate_argnums=0)
+        def chunk(ts: TrainState, spec: AgentSpec, length: int) -> tuple[TrainState, dict]:
+            agents = jax.tree.leaves(spec)[0].shape[0]
+            return agent_map(lambda t, s: self._chunk(t, s, length, agents), mesh)(ts, spec)
+        return jax.jit(chunk, static_argnums=2, donate_argnums=0)
 
     def deterministic_action(self, params: PolicyParams, spec: AgentSpec,
                              obs: jax.Array) -> jax.Array:
@@ -230,13 +261,14 @@ class Trainer:
             self.probe_pairs, self.episode_steps), zeros, zeros)
 
     def _step_probes(self, spec: AgentSpec, policy: PolicyParams, adaptive: handover.Adaptive,
-                     key: jax.Array, step: jax.Array) -> tuple[handover.Adaptive, dict]:
+                     key: jax.Array, step: jax.Array,
+                     agents: int) -> tuple[handover.Adaptive, dict]:
         """Step every probe pair once, reset those due, and let the triggers decide."""
         probes = adaptive.probes
         a_learner = self.deterministic_action(policy, spec, probes.learner.obs)
-        learner = jax.vmap(self.env.step)(probes.learner, a_learner)
-        controller = jax.vmap(self.env.step)(
-            probes.controller, jax.vmap(self.env.expert_action)(probes.controller.obs))
+        learner = self._step_envs(agents, probes.learner, a_learner)
+        controller = self._step_envs(agents, probes.controller,
+                                     jax.vmap(self.env.expert_action)(probes.controller.obs))
         finished, mean_l, mean_c, restart, probes = handover.probe_episodes(
             probes, learner.metrics["abs_e_v"], controller.metrics["abs_e_v"], learner.done,
             controller.done)
@@ -273,8 +305,15 @@ class Trainer:
         """The privileged critic's observation of the envs, or None where no agent has one."""
         return env_state.info["privileged_obs"] if self.privileged else None
 
-    def _iteration(self, spec: AgentSpec, ts: TrainState) -> tuple[TrainState, dict]:
-        """Step every env once by the learner's rule, store, update, reset finished episodes."""
+    def _step_envs(self, agents: int, state: Any, action: jax.Array) -> Any:
+        """`env.step` over the leading env axis, in blocks where `agents` packed agents' envs
+        would make too large a batch for this backend (`env_block`)."""
+        return blocked_vmap(self.env.step, env_block(agents, action.shape[0]))(state, action)
+
+    def _iteration(self, spec: AgentSpec, ts: TrainState,
+                   agents: int = 1) -> tuple[TrainState, dict]:
+        """Step every env once by the learner's rule, store, update, reset finished episodes
+        (`agents`: how many are packed, for `_step_envs`)."""
         key, k_noise, k_mask, k_reset, k_upd, k_sigma = jax.random.split(ts.key, 6)
         p = schedules.current(spec.schedule, ts.env_steps, ts.adaptive.p)
         obs = ts.env_state.obs
@@ -291,7 +330,7 @@ class Trainer:
         q_learner = self.ddpg.q_value(agent0, obs, mu, spec.core, seen)
         preferred = (q_expert > q_learner) | (ts.replay.size < self.learning_starts)
         u, expert_acts = learners.act(spec.rule, k_mask, p, u_agent, u_expert, preferred)
-        nxt = jax.vmap(self.env.step)(ts.env_state, 2.0 * (u @ spec.embed) - 1.0)
+        nxt = self._step_envs(agents, ts.env_state, 2.0 * (u @ spec.embed) - 1.0)
         r_env = nxt.reward
         # The noise-free policy's own chatter on training states (see `policy_change` below).
         change = (self.ddpg.policy(agent0.policy_params, nxt.obs) - mu) * spec.action_mask
@@ -334,7 +373,8 @@ class Trainer:
         adaptive, probe_metrics = ts.adaptive, {}
         if self.probe_pairs:
             adaptive, probe_metrics = self._step_probes(
-                spec, agent.policy_params, adaptive, jax.random.fold_in(ts.key, 1), env_steps)
+                spec, agent.policy_params, adaptive, jax.random.fold_in(ts.key, 1), env_steps,
+                agents)
         cur_state = curricula.state(spec.curriculum, ts.env_steps, ts.adaptive.level)
         adaptive = handover.track(adaptive, p, schedules.floor(spec.schedule),
                                   cur_state["curriculum_progress"], ts.episodes)
@@ -357,11 +397,12 @@ class Trainer:
                          env_noise, adaptive)
         return new, metrics
 
-    def _chunk(self, ts: TrainState, spec: AgentSpec, length: int) -> tuple[TrainState, dict]:
+    def _chunk(self, ts: TrainState, spec: AgentSpec, length: int,
+               agents: int) -> tuple[TrainState, dict]:
         """`length` iterations; returns chunk summaries and where things first went non-finite."""
         def body(carry, _):
             ts, first_bad = carry
-            ts, m = self._iteration(spec, ts)
+            ts, m = self._iteration(spec, ts, agents)
             finite = jnp.isfinite(jnp.stack([jnp.where(m["ready"], m[k], 0.0) for k in
                                              ("critic_loss", "actor_loss", "q_mean")]))
             first_bad = jnp.where((first_bad < 0) & ~finite, ts.iteration, first_bad)

@@ -137,6 +137,21 @@ def test_pack_scaling_runs_end_to_end(tmp_path):
     assert isinstance(res["latency_bound"], bool)
 
 
+def test_cpu_env_blocks_runs_end_to_end(tmp_path):
+    """Both modes of a small batch finish in their own processes; a block that does not divide
+    the env count is refused before anything runs."""
+    out = tmp_path / "blocks.json"
+    stdout = _run("benchmarks.cpu_env_blocks", "--envs", "8", "--block", "4", "--tries", "1",
+                  "--timeout", "300", "--json", str(out))
+    assert "s_per_step" in stdout
+    rows = json.loads(out.read_text())["rows"]
+    assert [(r["mode"], r["finished"]) for r in rows] == [("one vmap", "1 of 1"),
+                                                         ("blocks of 4", "1 of 1")]
+    bad = subprocess.run([sys.executable, "-m", "benchmarks.cpu_env_blocks", "--envs", "6",
+                          "--block", "4"], cwd=ROOT, capture_output=True, text=True)
+    assert bad.returncode == 2 and "--block 4 must divide every --envs value [6]" in bad.stderr
+
+
 def test_the_commit_stamp_can_be_named(monkeypatch):
     # The GPU machine's tree carries a stale .git: KAMMA_COMMIT names the measured commit.
     monkeypatch.setenv("KAMMA_COMMIT", "c0ffee1")

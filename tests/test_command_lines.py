@@ -182,14 +182,14 @@ def test_background_threads_are_muted_around_checkpoint_reads(monkeypatch):
 
 
 def test_a_cpu_batch_that_may_hang_is_warned_of(monkeypatch):
-    """jaxlib 0.10's CPU LAPACK race: 1,024 envs finished one run in three on 2 cores, 512 and
-    fewer have not hung, jaxlib 0.11 runs the batch inline (docs/training.md)."""
+    """jaxlib 0.10's CPU LAPACK race: the trainer steps at most 512 envs per batch over all
+    agents (trainer.env_block), which only more than 512 agents exceed; jaxlib 0.11 runs the
+    batch inline (docs/training.md)."""
     from kamma_jax.runner import cpu_batch_may_hang
 
     monkeypatch.setattr(jax, "default_backend", lambda: "cpu")
     monkeypatch.setattr(jax, "__version_info__", (0, 10, 2))
-    assert cpu_batch_may_hang(1024) and cpu_batch_may_hang(4 * 256)
-    assert not cpu_batch_may_hang(512) and not cpu_batch_may_hang(256)
+    assert cpu_batch_may_hang(513) and not cpu_batch_may_hang(512)
     monkeypatch.setattr(jax, "__version_info__", (0, 11, 2))
     assert not cpu_batch_may_hang(1024)
     monkeypatch.setattr(jax, "__version_info__", (0, 10, 2))

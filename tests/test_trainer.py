@@ -124,6 +124,57 @@ def test_a_seed_alone_lives_the_episodes_it_lives_in_a_pack(tiny_trainer, tiny_c
         np.testing.assert_allclose(a[0], b[1], atol=1e-3)
 
 
+def test_cpu_env_blocks_are_the_largest_divisor_within_the_safe_batch(monkeypatch):
+    """jaxlib 0.10's CPU LAPACK race (docs/training.md): 512 envs in one batch have not hung,
+    1,024 hang one run in three; blocks keep every agent x env batch within 512."""
+    from kamma_jax import trainer
+
+    monkeypatch.setattr(jax, "default_backend", lambda: "cpu")
+    monkeypatch.setattr(jax, "__version_info__", (0, 10, 2))
+    assert trainer.env_block(1, 512) is None and trainer.env_block(2, 256) is None
+    assert trainer.env_block(1, 1024) == 512 and trainer.env_block(4, 256) == 128
+    assert trainer.env_block(5, 1000) == 100  # 512 // 5 = 102; 100 divides 1,000
+    assert trainer.env_block(3, 4 * 97) == 97  # 170 allowed; 388's divisors: 97, 194, ...
+    assert trainer.env_block(600, 32) == 1
+    monkeypatch.setattr(jax, "__version_info__", (0, 11, 2))
+    assert trainer.env_block(1, 4096) is None
+    monkeypatch.setattr(jax, "__version_info__", (0, 10, 2))
+    monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
+    assert trainer.env_block(90, 256) is None
+
+
+def test_blocked_vmap_scans_blocks_of_rows_in_order():
+    from kamma_jax.trainer import blocked_vmap
+
+    x = jnp.arange(12.0).reshape(6, 2)
+    fn = lambda row, c: (row * c, row.sum())  # noqa: E731
+    c = jnp.arange(6.0)
+    got, want = blocked_vmap(fn, 2)(x, c), (x * c[:, None], x.sum(1))
+    for a, b in zip(got, want, strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    jaxpr = str(jax.make_jaxpr(blocked_vmap(fn, 2))(x, c))
+    assert "scan" in jaxpr and "length=3" in jaxpr
+
+
+def test_a_pack_stepped_in_cpu_blocks_stores_what_one_batch_stores(monkeypatch, tiny_cfg,
+                                                                    three_seeds):
+    """Three seeds x 4 envs with the safe batch set to 6: the envs step in blocks of 2 (a scan
+    of two vmaps per agent), and the chunk stores the transitions the one-batch program stored,
+    up to the physics' batch-size rounding (see the solo-vs-pack test above)."""
+    from kamma_jax import trainer
+
+    monkeypatch.setattr(trainer, "CPU_SAFE_BATCH", 6)
+    monkeypatch.setattr(jax, "default_backend", lambda: "cpu")
+    monkeypatch.setattr(jax, "__version_info__", (0, 10, 2))
+    assert trainer.env_block(3, tiny_cfg.train.num_envs) == 2
+    blocked = Trainer(make_env(tiny_cfg), tiny_cfg)
+    state, _ = blocked.run_chunk(blocked.init(three_seeds.specs), three_seeds.specs, 25)
+    packed_replay = three_seeds.first_chunk[1]
+    np.testing.assert_array_equal(np.asarray(state.replay.count), [100] * 3)
+    for a, b in zip(leaves(state.replay.data), leaves(packed_replay.data), strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-3)
+
+
 def test_actor_period_divides_every_packed_agents_delay():
     td3 = lambda d: C.AgentConfig(core="td3", policy_delay=d)  # noqa: E731
     assert actor_period([td3(2)]) == 2
