@@ -23,7 +23,8 @@ from kamma_jax.trainer import blocked_vmap
 
 
 def one_try(envs: int, block: int | None) -> dict:
-    """Compile and run the step twice in this process: (first call s, second call s)."""
+    """Compile and run the step twice in this process: the first call's seconds (with the
+    compilation) and the second's."""
     env = SkidSteerEnv(RobotParams(), TaskParams())
     state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), envs))
     action = jnp.ones((envs, env.action_size))

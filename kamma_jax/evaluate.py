@@ -22,7 +22,7 @@ from kamma_jax.envs import STEADY_SECONDS, Episode, episode_from_rest, full_torq
 from kamma_jax.errors import ArgumentParser, finish, run_command
 from kamma_jax.packs import LoadedRun, load_run, nominal_env
 from kamma_jax.rundir import RunDir, write_json
-from kamma_jax.trainer import agent_map
+from kamma_jax.trainer import agent_map, blocked_vmap
 
 RAMP = (1.0, 2.0, 50)
 """Evaluation commands: linspace(1.0, 2.0, 50) m/s, yaw rate 0."""
@@ -64,11 +64,10 @@ def map_agents(fn: Callable[[Any], Any], xs: Any, episodes_per_agent: int) -> An
     block = max(1, CPU_EPISODES_PER_BLOCK // episodes_per_agent)
     if jax.default_backend() != "cpu" or block >= agents:
         return jax.vmap(fn)(xs)
-    blocks = -(-agents // block)
-    pad = jnp.zeros(blocks * block - agents, jnp.int32)
-    idx = jnp.concatenate([jnp.arange(agents), pad]).reshape(blocks, block)
-    out = jax.lax.map(lambda i: jax.vmap(fn)(jax.tree.map(lambda x: x[i], xs)), idx)
-    return jax.tree.map(lambda y: y.reshape(blocks * block, *y.shape[2:])[:agents], out)
+    pad = jnp.zeros(-(-agents // block) * block - agents, jnp.int32)
+    idx = jnp.concatenate([jnp.arange(agents), pad])
+    out = blocked_vmap(fn, block)(jax.tree.map(lambda x: x[idx], xs))
+    return jax.tree.map(lambda y: y[:agents], out)
 
 
 def episode_metrics(ep: Episode, commands: Any, dt: float) -> dict[str, np.ndarray]:

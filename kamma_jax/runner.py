@@ -23,7 +23,7 @@ from kamma_jax.evaluate import evaluate_run
 from kamma_jax.packs import LoadedRun, Pack, agent_mesh, build_pack, last_actors, shard_agents
 from kamma_jax.run_logging import MetricsLog, history
 from kamma_jax.rundir import RunDir, Variant, read_json, read_variants, write_json, write_variants
-from kamma_jax.trainer import CPU_SAFE_BATCH, TrainState
+from kamma_jax.trainer import CPU_SAFE_BATCH, TrainState, cpu_lapack_may_hang
 
 UPDATE_WARNING_FRACTION = 0.5
 """A run that did fewer than this fraction of its configured gradient updates is flagged."""
@@ -384,8 +384,7 @@ def cpu_batch_may_hang(agents: int) -> bool:
     """Whether `agents` packed agents risk jaxlib 0.10's CPU LAPACK race here: the trainer steps
     envs in blocks of at most CPU_SAFE_BATCH over all agents (`trainer.env_block`), which more
     agents than that exceed with one env each (docs/training.md)."""
-    return (jax.default_backend() == "cpu" and jax.__version_info__ < (0, 11)
-            and agents > CPU_SAFE_BATCH)
+    return cpu_lapack_may_hang() and agents > CPU_SAFE_BATCH
 
 
 def save_policy(run: RunDir, state: TrainState, pack: Pack) -> None:

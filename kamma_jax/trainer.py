@@ -40,12 +40,16 @@ larger batches of MJX's LAPACK Cholesky can hang there (docs/training.md), so th
 its envs in blocks below it."""
 
 
+def cpu_lapack_may_hang() -> bool:
+    """Whether this backend has jaxlib 0.10's batched-LAPACK race: a CPU under jax < 0.11."""
+    return jax.default_backend() == "cpu" and jax.__version_info__ < (0, 11)
+
+
 def env_block(agents: int, num_envs: int) -> int | None:
-    """Envs per block of the trainer's physics step: None (all envs in one vmap) unless this is
-    a CPU under jax < 0.11 and `agents` x `num_envs` exceed CPU_SAFE_BATCH; then the largest
+    """Envs per block of the trainer's physics step: None (all envs in one vmap) unless
+    `cpu_lapack_may_hang` and `agents` x `num_envs` exceed CPU_SAFE_BATCH; then the largest
     divisor of `num_envs` that keeps `agents` x block within it (at least 1)."""
-    if (jax.default_backend() != "cpu" or jax.__version_info__ >= (0, 11)
-            or agents * num_envs <= CPU_SAFE_BATCH):
+    if not cpu_lapack_may_hang() or agents * num_envs <= CPU_SAFE_BATCH:
         return None
     limit = max(1, CPU_SAFE_BATCH // agents)
     return max(b for b in range(1, min(limit, num_envs) + 1) if num_envs % b == 0)
