@@ -23,17 +23,15 @@ from kamma_jax.trainer import blocked_vmap
 
 
 def one_try(envs: int, block: int | None) -> dict:
-    """Compile and run the step twice in this process: the first call's seconds (with the
-    compilation) and the second's."""
+    """Run the step twice in this process (the first call compiles) and time the second."""
     env = SkidSteerEnv(RobotParams(), TaskParams())
     state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), envs))
     action = jnp.ones((envs, env.action_size))
     step = jax.jit(blocked_vmap(env.step, block))
-    t0 = time.perf_counter()
     state = jax.block_until_ready(step(state, action))
-    t1 = time.perf_counter()
+    t0 = time.perf_counter()
     jax.block_until_ready(step(state, action))
-    return {"first_s": t1 - t0, "step_s": time.perf_counter() - t1}
+    return {"step_s": time.perf_counter() - t0}
 
 
 def measure(envs: int, block: int | None, tries: int, timeout: float) -> dict:
