@@ -105,7 +105,7 @@ def episode_from_rest(env: SkidSteerEnv, policy: Callable[[np.ndarray], np.ndarr
         for _ in range(robot.substeps):
             mujoco.mj_step(model, data)
         obs, speed, yaw_rate = _observe(data.qpos, data.qvel, cmd, speed, yaw_rate, robot.control_dt)
-        obs = np.asarray(obs)
+        obs = np.asarray(env.with_torques(obs, jnp.asarray(torques)))
         out.append((float(speed), torques, float(yaw_rate)))
     speeds, torques, yaw = zip(*out, strict=True)
     return np.array(speeds), np.stack(torques), np.array(yaw)

@@ -128,6 +128,11 @@ class TaskParams:
     expert_komega: float = _doc("expert yaw gain K_omega (eq. 4.1)", default=0.665)
     obs_noise_v: float = _doc("std of Gaussian noise on the observed speed in m/s", default=0.0)
     obs_noise_omega: float = _doc("std of Gaussian noise on the observed yaw rate in rad/s", default=0.0)
+    obs_torques: bool = _doc(
+        "append the previous control step's commanded wheel torques [fl, rl, fr, rr] in N·m to the "
+        "observation (10 inputs instead of SPEC §3's 6; 0 at the first step): a policy can then act "
+        "incrementally, T = T_prev + k e, and settle on the command under any wheel damping, "
+        "which a memoryless policy cannot tell at cruise; off in the thesis presets", default=False)
 
     def __post_init__(self) -> None:
         if self.action_dim not in (1, 2, 4):
@@ -137,6 +142,8 @@ class TaskParams:
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise ValueError(f"task.{name} must be a finite number >= 0, got {value!r}")
+        if not isinstance(self.obs_torques, bool):
+            raise ValueError(f"task.obs_torques must be true or false, got {self.obs_torques!r}")
         if self.v_cmd_low > self.v_cmd_high:
             raise ValueError(
                 f"task.v_cmd_low ({self.v_cmd_low}) must not exceed task.v_cmd_high ({self.v_cmd_high})"

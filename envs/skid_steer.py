@@ -16,6 +16,13 @@ from .randomization import randomized_model, sample
 ENV_NAME = "skid_steer"
 OBS_FIELDS = ("v_cmd", "omega_cmd", "e_v", "e_omega", "a_v", "a_omega")
 """Observation layout (SPEC §3)."""
+TORQUE_FIELDS = ("torque_fl", "torque_rl", "torque_fr", "torque_rr")
+"""The previous step's commanded torques that `task.obs_torques` appends to the observation."""
+
+
+def observation_fields(task: TaskParams) -> tuple[str, ...]:
+    """The names of the observation's entries under `task`, in order."""
+    return OBS_FIELDS + (TORQUE_FIELDS if task.obs_torques else ())
 
 
 def action_to_torques(action: jax.Array, robot: RobotParams) -> jax.Array:
@@ -122,7 +129,7 @@ class SkidSteerEnv(Env):
 
     @property
     def observation_size(self) -> int:
-        return len(OBS_FIELDS)
+        return len(observation_fields(self.task))
 
     @property
     def action_size(self) -> int:
@@ -171,7 +178,8 @@ class SkidSteerEnv(Env):
             rng, key = jax.random.split(rng)
             info["randomization"] = sample(key, self.randomization)
         info["rng"] = rng
-        obs = jnp.stack([command[0], command[1], command[0], command[1], zero, zero])
+        obs = self.with_torques(jnp.stack([command[0], command[1], command[0], command[1], zero, zero]),
+                                info["torques"])
         info["privileged_obs"] = obs
         return State(data, obs, zero, zero, metrics, info)
 
@@ -193,13 +201,15 @@ class SkidSteerEnv(Env):
         # privileged critic sees.
         privileged = observation(command, speed, yaw_rate, info["speed"], info["yaw_rate"], dt)
         e_v, e_omega, a_v, a_omega = privileged[2:]
+        privileged = self.with_torques(privileged, torques)
         terms = reward_terms(e_v, e_omega, a_v, a_omega, torques, self.task)
         reward = sum(terms.values())
 
         rng, kv, kw = jax.random.split(info["rng"], 3)
         seen_speed = speed + noise_v * jax.random.normal(kv)
         seen_yaw = yaw_rate + noise_omega * jax.random.normal(kw)
-        obs = observation(command, seen_speed, seen_yaw, info["speed"], info["yaw_rate"], dt)
+        obs = self.with_torques(
+            observation(command, seen_speed, seen_yaw, info["speed"], info["yaw_rate"], dt), torques)
 
         steps = info["steps"] + 1
         xy = data.qpos[:2]
@@ -214,6 +224,10 @@ class SkidSteerEnv(Env):
                 "privileged_obs": privileged}
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done,
                              metrics=metrics, info=info)
+
+    def with_torques(self, obs: jax.Array, torques: jax.Array) -> jax.Array:
+        """The SPEC §3 observation `obs`, followed by the commanded `torques` if task.obs_torques."""
+        return jnp.concatenate([obs, torques]) if self.task.obs_torques else obs
 
     def _physics(self, info: dict, torques: jax.Array
                  ) -> tuple[mjx.Model, jax.Array, float | jax.Array, float | jax.Array]:

@@ -25,15 +25,21 @@ ERRORS = np.linspace(-0.5, 0.5, 10001)
 """Speed errors searched, m/s (0.1 mm/s apart)."""
 
 
-def equilibrium(torque: Callable[[np.ndarray], np.ndarray], v_cmd: float, hold: float
-                ) -> dict[str, float]:
+def equilibrium(torque: Callable[[np.ndarray], np.ndarray], v_cmd: float, hold: float,
+                torque_inputs: bool = False) -> dict[str, float]:
     """Settling error e*, gain dT/de at e* and feed-forward error at one command; `torque` maps
     observations (n, 6) to wheel torques (n, 4), `hold` is the holding torque per m/s (c/R).
+    With `torque_inputs` (a policy trained with task.obs_torques) the observation also holds the
+    previous torques, set to the holding torque of each speed: a crossing is then a fixed point
+    whose torque both holds the speed and repeats itself, and the gain is dT/de along those
+    observations (the policy's own gain less c/R).
     e* is the stable crossing of T - hold·v nearest to e = 0, the one where the excess torque
     rises with the error (a larger error then accelerates the chassis back); NaN if none in
     +/-0.5 m/s. An unstable crossing nearer to 0 is one the speed runs away from."""
     zeros = np.zeros_like(ERRORS)
     obs = np.stack([np.full_like(ERRORS, v_cmd), zeros, ERRORS, zeros, zeros, zeros], -1)
+    if torque_inputs:
+        obs = np.concatenate([obs, np.repeat((hold * (v_cmd - ERRORS))[:, None], 4, 1)], -1)
     t = np.asarray(torque(obs.astype(np.float32))).mean(-1)
     excess = t - hold * (v_cmd - ERRORS)
     cross = np.nonzero((excess[:-1] < 0) & (excess[1:] >= 0))[0]
@@ -53,7 +59,7 @@ def table(run_dir: str, commands: int) -> str:
     lines = []
     for pi in policy.load_all(run_dir):
         hold = pi.cfg.robot.wheel_damping / pi.cfg.robot.wheel_radius
-        rows = [equilibrium(pi.act, float(c), hold) for c in v]
+        rows = [equilibrium(pi.act, float(c), hold, pi.cfg.task.obs_torques) for c in v]
         lines += [f"### {pi.label}", "", "| v_cmd | " + " | ".join(f"{c:.2f}" for c in v) + " |",
                   "|---|" + "---|" * len(v)]
         for key, name, fmt in (("error", "e* (m/s)", "{:+.3f}"), ("gain", "gain (N·m per m/s)",

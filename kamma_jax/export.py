@@ -3,9 +3,10 @@
     python -m kamma_jax.export RUN_DIR --out DIR [--agent N|LABEL]
 
 writes to DIR:
-    policy.onnx   observation (6,) or (n, 6) -> wheel torques (4,) or (n, 4) in N·m; the
-                  normaliser, the MLP, sigmoid, slot mask, wheel embedding and torque mapping
-                  and clipping are all in the graph (needs the `onnx` package: extra `export`)
+    policy.onnx   observation (6,) or (n, 6) (10 with task.obs_torques) -> wheel torques (4,)
+                  or (n, 4) in N·m; the normaliser, the MLP, sigmoid, slot mask, wheel
+                  embedding and torque mapping and clipping are all in the graph (needs the
+                  `onnx` package: extra `export`)
     policy.npz    the same as arrays, for `kamma_jax.numpy_policy` (numpy only)
     policy.json   observation layout, units, wheel order, control rate, source run and agent
 
@@ -25,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from kamma_jax import normalization, policy
-from kamma_jax.envs import OBS_FIELDS
+from kamma_jax.envs import observation_fields
 from kamma_jax.errors import ArgumentParser, UserError, finish, run_command
 from kamma_jax.trainer import WHEELS
 
@@ -33,7 +34,8 @@ OPSET = 17
 IR_VERSION = 8
 """ONNX opset and IR version of the graph: old enough for every current ONNX Runtime."""
 UNITS = {"v_cmd": "m/s", "omega_cmd": "rad/s", "e_v": "m/s", "e_omega": "rad/s",
-         "a_v": "m/s^2", "a_omega": "rad/s^2"}
+         "a_v": "m/s^2", "a_omega": "rad/s^2", "torque_fl": "N*m", "torque_rl": "N*m",
+         "torque_fr": "N*m", "torque_rr": "N*m"}
 
 
 def policy_arrays(pi: policy.Policy) -> dict[str, np.ndarray]:
@@ -101,7 +103,8 @@ def onnx_model(w: dict[str, np.ndarray]) -> Any:
         nodes, "kamma_policy",
         [helper.make_tensor_value_info("obs", TensorProto.FLOAT, None)],
         [helper.make_tensor_value_info("torques", TensorProto.FLOAT, None)], inits)
-    graph.doc_string = "observation (6,) or (n, 6) -> wheel torques [fl, rl, fr, rr] in N·m"
+    d = len(w["obs_mean"])
+    graph.doc_string = f"observation ({d},) or (n, {d}) -> wheel torques [fl, rl, fr, rr] in N·m"
     return helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)],
                              ir_version=IR_VERSION, producer_name="kamma_jax.export")
 
@@ -111,10 +114,11 @@ def metadata(pi: policy.Policy, run_dir: Path, files: list[str]) -> dict[str, An
     robot = pi.cfg.robot
     return {
         "agent": pi.label, "run": str(run_dir), "action_dim": pi.cfg.task.action_dim,
-        "observation": [{"name": f, "unit": UNITS[f]} for f in OBS_FIELDS],
+        "observation": [{"name": f, "unit": UNITS[f]} for f in observation_fields(pi.cfg.task)],
         "observation_notes": "e_v = v_cmd - v, e_omega = omega_cmd - omega; a_v, a_omega are "
                              "the changes of v and omega over the last control step divided by "
-                             "its length (0 at the first step)",
+                             "its length (0 at the first step); torque_* (if present) are the "
+                             "torques the policy output at the previous step (0 at the first)",
         "trained_commands": {"v_cmd": [pi.cfg.task.v_cmd_low, pi.cfg.task.v_cmd_high],
                              "omega_cmd": pi.cfg.task.omega_cmd,
                              "note": "outside them the policy extrapolates; an observation "

@@ -226,6 +226,25 @@ def test_privileged_observation_is_the_noise_free_one():
     assert abs(float(s.obs[2]) - (1.5 - v)) > 1e-3 and abs(float(s.obs[3]) - (0.3 - w)) > 1e-3
 
 
+def test_torque_inputs_are_the_previous_commanded_torques():
+    from kamma_jax.envs import SkidSteerEnv, observation_fields
+
+    plain = SkidSteerEnv(RobotParams(), TaskParams(obs_noise_v=0.1))
+    env = SkidSteerEnv(RobotParams(), TaskParams(obs_noise_v=0.1, obs_torques=True))
+    assert env.observation_size == 10 and observation_fields(env.task)[6:] == (
+        "torque_fl", "torque_rl", "torque_fr", "torque_rr")
+    key, cmd = jax.random.PRNGKey(3), jnp.array([1.5, 0.0])
+    s0, p0 = env.reset_to(key, cmd), plain.reset_to(key, cmd)
+    np.testing.assert_array_equal(s0.obs, np.concatenate([p0.obs, np.zeros(4)]))
+    # Torque = 1.5 + 1.5 a on [0, 3] N·m: a = (1, -1, 0, 0.5) commands (3, 0, 1.5, 2.25).
+    action = jnp.array([1.0, -1.0, 0.0, 0.5])
+    s1, p1 = env.step(s0, action), plain.step(p0, action)
+    np.testing.assert_array_equal(s1.obs, np.concatenate([p1.obs, [3.0, 0.0, 1.5, 2.25]]))
+    np.testing.assert_array_equal(s1.info["privileged_obs"][6:], [3.0, 0.0, 1.5, 2.25])
+    with pytest.raises(ValueError, match="task.obs_torques"):
+        TaskParams(obs_torques="yes")
+
+
 @pytest.mark.parametrize("field, value, message", [
     ("mass", 0.0, "robot.mass"), ("mass", -1.0, "robot.mass"),
     ("wheel_radius", 0.0, "robot.wheel_radius"), ("yaw_inertia", -1.0, "robot.yaw_inertia"),

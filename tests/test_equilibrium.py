@@ -46,6 +46,17 @@ def test_the_stable_crossing_is_chosen_over_a_nearer_unstable_one():
     assert r["gain"] == pytest.approx(1.4 - HOLD, abs=3e-3)
 
 
+def test_an_incremental_policy_settles_on_the_command_under_any_damping():
+    # T = T_prev + 5 e - 0.1: with the previous torques at the holding torque HOLD (v_cmd - e)
+    # of each speed, T - T_prev = 0 at e = 0.02 whatever the damping; dT/de along those
+    # observations is 5 - hold. Without the torque inputs it would read T_prev = 0.
+    incremental = lambda obs: obs[:, 6:10] + 5 * obs[:, 2:3] - 0.1  # noqa: E731
+    for hold in (0.5 * HOLD, HOLD, 2 * HOLD):
+        r = equilibrium(incremental, 1.5, hold, torque_inputs=True)
+        assert r["error"] == pytest.approx(0.02, abs=2e-5)
+        assert r["gain"] == pytest.approx(5.0 - hold, rel=1e-4)
+
+
 def test_a_policy_that_never_meets_the_damping_has_no_equilibrium():
     r = equilibrium(lambda obs: np.zeros((len(obs), 4)), 1.0, -HOLD)
     assert np.isnan(r["error"]) and np.isnan(r["gain"])

@@ -81,3 +81,14 @@ def test_settings_map_onto_the_robot(env):
 def test_native_refuses_a_randomised_env(dr_env):
     with pytest.raises(ValueError, match="randomisation"):
         native.episode_from_rest(dr_env, lambda o: np.zeros(4), 1.5, 1)
+
+
+def test_native_observation_carries_the_previous_torques():
+    """With task.obs_torques a policy that adds 0.3 N·m to the torques it reads commands 0.3,
+    0.6, 0.9, ... N·m: the native loop feeds each step's torques back as MJX's env does."""
+    from kamma_jax.envs import RobotParams, SkidSteerEnv, TaskParams, torques_to_action
+
+    env = SkidSteerEnv(RobotParams(), TaskParams(obs_torques=True))
+    to_action = jax.jit(lambda t: torques_to_action(t, env.robot, 4))
+    _, tau, _ = native.episode_from_rest(env, lambda o: np.asarray(to_action(o[6:10] + 0.3)), 1.5, 5)
+    np.testing.assert_allclose(tau, np.repeat(0.3 * np.arange(1, 6)[:, None], 4, 1), atol=1e-5)
