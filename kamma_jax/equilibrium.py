@@ -37,11 +37,12 @@ def equilibrium(torque: Callable[[np.ndarray], np.ndarray], v_cmd: float, hold: 
     rises with the error (a larger error then accelerates the chassis back); NaN if none in
     +/-0.5 m/s. An unstable crossing nearer to 0 is one the speed runs away from."""
     zeros = np.zeros_like(ERRORS)
+    holding = hold * (v_cmd - ERRORS)
     obs = np.stack([np.full_like(ERRORS, v_cmd), zeros, ERRORS, zeros, zeros, zeros], -1)
     if torque_inputs:
-        obs = np.concatenate([obs, np.repeat((hold * (v_cmd - ERRORS))[:, None], 4, 1)], -1)
+        obs = np.concatenate([obs, np.repeat(holding[:, None], 4, 1)], -1)
     t = np.asarray(torque(obs.astype(np.float32))).mean(-1)
-    excess = t - hold * (v_cmd - ERRORS)
+    excess = t - holding
     cross = np.nonzero((excess[:-1] < 0) & (excess[1:] >= 0))[0]
     feed_forward = float(np.interp(0.0, ERRORS, t) - hold * v_cmd)
     if len(cross) == 0:

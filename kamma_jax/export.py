@@ -27,6 +27,7 @@ import numpy as np
 
 from kamma_jax import normalization, policy
 from kamma_jax.envs import observation_fields
+from kamma_jax.envs.skid_steer import TORQUE_FIELDS
 from kamma_jax.errors import ArgumentParser, UserError, finish, run_command
 from kamma_jax.trainer import WHEELS
 
@@ -34,8 +35,7 @@ OPSET = 17
 IR_VERSION = 8
 """ONNX opset and IR version of the graph: old enough for every current ONNX Runtime."""
 UNITS = {"v_cmd": "m/s", "omega_cmd": "rad/s", "e_v": "m/s", "e_omega": "rad/s",
-         "a_v": "m/s^2", "a_omega": "rad/s^2", "torque_fl": "N*m", "torque_rl": "N*m",
-         "torque_fr": "N*m", "torque_rr": "N*m"}
+         "a_v": "m/s^2", "a_omega": "rad/s^2", **dict.fromkeys(TORQUE_FIELDS, "N*m")}
 
 
 def policy_arrays(pi: policy.Policy) -> dict[str, np.ndarray]:
