@@ -7,6 +7,7 @@ from .expert import expert_torques
 from .params import Randomization, RobotParams, TaskParams
 from .skid_steer import (
     ENV_NAME,
+    INTEGRAL_FIELDS,
     OBS_FIELDS,
     SkidSteerEnv,
     action_to_torques,
@@ -17,8 +18,8 @@ from .skid_steer import (
 register_environment(ENV_NAME, SkidSteerEnv)
 
 __all__ = [
-    "ENV_NAME", "Episode", "OBS_FIELDS", "STEADY_SECONDS", "Randomization", "RobotParams", "SkidSteerEnv",
-    "TaskParams",
+    "ENV_NAME", "Episode", "INTEGRAL_FIELDS", "OBS_FIELDS", "STEADY_SECONDS", "Randomization", "RobotParams",
+    "SkidSteerEnv", "TaskParams",
     "action_to_torques", "episode_from_rest", "expert_torques", "full_torque_bound", "full_torque_speeds",
     "observation_fields", "torques_to_action",
 ]

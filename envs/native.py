@@ -22,7 +22,7 @@ import numpy as np
 from . import bound
 from .model import mj_model
 from .params import RobotParams, TaskParams
-from .skid_steer import SkidSteerEnv, action_to_torques, chassis_motion, observation
+from .skid_steer import SkidSteerEnv, action_to_torques, chassis_motion, integrate_errors, observation
 
 
 @dataclass(frozen=True)
@@ -98,6 +98,7 @@ def episode_from_rest(env: SkidSteerEnv, policy: Callable[[np.ndarray], np.ndarr
     start = env.reset_to(key, cmd) if heading is None else env.reset_at(key, cmd, jnp.float32(heading))
     data.qpos[:] = np.asarray(start.pipeline_state.qpos)
     obs, speed, yaw_rate = np.asarray(start.obs), jnp.float32(0.0), jnp.float32(0.0)
+    integral = start.info["error_integral"]
     out = []
     for _ in range(steps):
         torques = np.asarray(_torques(jnp.asarray(policy(obs), jnp.float32), env.robot))
@@ -105,7 +106,8 @@ def episode_from_rest(env: SkidSteerEnv, policy: Callable[[np.ndarray], np.ndarr
         for _ in range(robot.substeps):
             mujoco.mj_step(model, data)
         obs, speed, yaw_rate = _observe(data.qpos, data.qvel, cmd, speed, yaw_rate, robot.control_dt)
-        obs = np.asarray(env.with_torques(obs, jnp.asarray(torques)))
+        integral = integrate_errors(integral, obs, env.task, robot.control_dt)
+        obs = np.asarray(env.with_extras(obs, jnp.asarray(torques), integral))
         out.append((float(speed), torques, float(yaw_rate)))
     speeds, torques, yaw = zip(*out, strict=True)
     return np.array(speeds), np.stack(torques), np.array(yaw)

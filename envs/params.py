@@ -133,17 +133,29 @@ class TaskParams:
         "observation (10 inputs instead of SPEC §3's 6; 0 at the first step): a policy can then act "
         "incrementally, T = T_prev + k e, and settle on the command under any wheel damping, "
         "which a memoryless policy cannot tell at cruise; off in the thesis presets", default=False)
+    obs_error_integral: bool = _doc(
+        "append the running integrals of the observed errors, sum of e_v·dt in m and of e_omega·dt "
+        "in rad since the episode start, to the observation (after the torques if both): with it "
+        "a policy can act as a PI controller and settle on the command under physics it cannot "
+        "see at cruise; off in the thesis presets", default=False)
+    error_integral_band: float = _doc(
+        "anti-windup: an error adds to its integral only while its magnitude is below this, in m/s "
+        "for e_v and rad/s for e_omega, so spin-up does not wind the integral up", default=0.2)
+    error_integral_limit: float = _doc(
+        "anti-windup: each integral is clipped to +/- this, in m and rad", default=0.5)
 
     def __post_init__(self) -> None:
         if self.action_dim not in (1, 2, 4):
             raise ValueError(f"task.action_dim must be 1, 2 or 4, got {self.action_dim!r}")
         for name in ("w_track", "k_omega", "w_acc", "w_torque", "bonus", "eps_v", "eps_omega",
-                     "expert_kp", "expert_komega", "obs_noise_v", "obs_noise_omega"):
+                     "expert_kp", "expert_komega", "obs_noise_v", "obs_noise_omega",
+                     "error_integral_band", "error_integral_limit"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise ValueError(f"task.{name} must be a finite number >= 0, got {value!r}")
-        if not isinstance(self.obs_torques, bool):
-            raise ValueError(f"task.obs_torques must be true or false, got {self.obs_torques!r}")
+        for name in ("obs_torques", "obs_error_integral"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"task.{name} must be true or false, got {getattr(self, name)!r}")
         if self.v_cmd_low > self.v_cmd_high:
             raise ValueError(
                 f"task.v_cmd_low ({self.v_cmd_low}) must not exceed task.v_cmd_high ({self.v_cmd_high})"

@@ -18,11 +18,23 @@ OBS_FIELDS = ("v_cmd", "omega_cmd", "e_v", "e_omega", "a_v", "a_omega")
 """Observation layout (SPEC §3)."""
 TORQUE_FIELDS = ("torque_fl", "torque_rl", "torque_fr", "torque_rr")
 """The previous step's commanded torques that `task.obs_torques` appends to the observation."""
+INTEGRAL_FIELDS = ("int_e_v", "int_e_omega")
+"""The error integrals that `task.obs_error_integral` appends to the observation."""
 
 
 def observation_fields(task: TaskParams) -> tuple[str, ...]:
     """The names of the observation's entries under `task`, in order."""
-    return OBS_FIELDS + (TORQUE_FIELDS if task.obs_torques else ())
+    return (OBS_FIELDS + (TORQUE_FIELDS if task.obs_torques else ())
+            + (INTEGRAL_FIELDS if task.obs_error_integral else ()))
+
+
+def integrate_errors(integral: jax.Array, obs: jax.Array, task: TaskParams, dt: float) -> jax.Array:
+    """The error integrals (2,) after one control step whose SPEC §3 observation is `obs`:
+    each error inside task.error_integral_band adds error·dt, the sum clipped to
+    +/- task.error_integral_limit (conditional integration, against wind-up)."""
+    errors = obs[2:4]
+    step = jnp.where(jnp.abs(errors) < task.error_integral_band, errors * dt, 0.0)
+    return jnp.clip(integral + step, -task.error_integral_limit, task.error_integral_limit)
 
 
 def action_to_torques(action: jax.Array, robot: RobotParams) -> jax.Array:
@@ -171,6 +183,7 @@ class SkidSteerEnv(Env):
             "speed": zero,
             "yaw_rate": zero,
             "torques": jnp.zeros(4),
+            "error_integral": jnp.zeros(2),
             "steps": jnp.zeros((), jnp.int32),
             "truncation": zero,
         }
@@ -178,8 +191,8 @@ class SkidSteerEnv(Env):
             rng, key = jax.random.split(rng)
             info["randomization"] = sample(key, self.randomization)
         info["rng"] = rng
-        obs = self.with_torques(jnp.stack([command[0], command[1], command[0], command[1], zero, zero]),
-                                info["torques"])
+        obs = self.with_extras(jnp.stack([command[0], command[1], command[0], command[1], zero, zero]),
+                               info["torques"], info["error_integral"])
         info["privileged_obs"] = obs
         return State(data, obs, zero, zero, metrics, info)
 
@@ -201,15 +214,18 @@ class SkidSteerEnv(Env):
         # privileged critic sees.
         privileged = observation(command, speed, yaw_rate, info["speed"], info["yaw_rate"], dt)
         e_v, e_omega, a_v, a_omega = privileged[2:]
-        privileged = self.with_torques(privileged, torques)
         terms = reward_terms(e_v, e_omega, a_v, a_omega, torques, self.task)
         reward = sum(terms.values())
 
         rng, kv, kw = jax.random.split(info["rng"], 3)
         seen_speed = speed + noise_v * jax.random.normal(kv)
         seen_yaw = yaw_rate + noise_omega * jax.random.normal(kw)
-        obs = self.with_torques(
-            observation(command, seen_speed, seen_yaw, info["speed"], info["yaw_rate"], dt), torques)
+        obs = observation(command, seen_speed, seen_yaw, info["speed"], info["yaw_rate"], dt)
+        # The integrals are the policy's own state, built from what it sees: the privileged
+        # observation carries the same values.
+        integral = integrate_errors(info["error_integral"], obs, self.task, dt)
+        obs = self.with_extras(obs, torques, integral)
+        privileged = self.with_extras(privileged, torques, integral)
 
         steps = info["steps"] + 1
         xy = data.qpos[:2]
@@ -219,15 +235,18 @@ class SkidSteerEnv(Env):
         # Keep keys that brax wrappers add to the metrics (the pytree must not change shape).
         metrics = {**state.metrics, **terms, "speed": speed, "yaw_rate": yaw_rate,
                    "abs_e_v": jnp.abs(e_v), "terminated": terminated.astype(jnp.float32)}
-        info = {**info, "speed": speed, "yaw_rate": yaw_rate, "torques": torques, "steps": steps,
-                "truncation": truncated.astype(jnp.float32), "rng": rng,
+        info = {**info, "speed": speed, "yaw_rate": yaw_rate, "torques": torques, "error_integral": integral,
+                "steps": steps, "truncation": truncated.astype(jnp.float32), "rng": rng,
                 "privileged_obs": privileged}
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done,
                              metrics=metrics, info=info)
 
-    def with_torques(self, obs: jax.Array, torques: jax.Array) -> jax.Array:
-        """The SPEC §3 observation `obs`, followed by the commanded `torques` if task.obs_torques."""
-        return jnp.concatenate([obs, torques]) if self.task.obs_torques else obs
+    def with_extras(self, obs: jax.Array, torques: jax.Array, integral: jax.Array) -> jax.Array:
+        """The SPEC §3 observation `obs`, followed by the commanded `torques` if task.obs_torques
+        and the error `integral` if task.obs_error_integral."""
+        extras = ([torques] if self.task.obs_torques else []) + (
+            [integral] if self.task.obs_error_integral else [])
+        return jnp.concatenate([obs, *extras]) if extras else obs
 
     def _physics(self, info: dict, torques: jax.Array
                  ) -> tuple[mjx.Model, jax.Array, float | jax.Array, float | jax.Array]:

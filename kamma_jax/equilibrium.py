@@ -26,32 +26,63 @@ ERRORS = np.linspace(-0.5, 0.5, 10001)
 
 
 def equilibrium(torque: Callable[[np.ndarray], np.ndarray], v_cmd: float, hold: float,
-                torque_inputs: bool = False) -> dict[str, float]:
+                torque_inputs: bool = False, integral_limit: float | None = None) -> dict[str, float]:
     """Settling error e*, gain dT/de at e* and feed-forward error at one command; `torque` maps
     observations (n, 6) to wheel torques (n, 4), `hold` is the holding torque per m/s (c/R).
     With `torque_inputs` (a policy trained with task.obs_torques) the observation also holds the
     previous torques, set to the holding torque of each speed: a crossing is then a fixed point
     whose torque both holds the speed and repeats itself, and the gain is dT/de along those
     observations (the policy's own gain less c/R).
+    With `integral_limit` (task.obs_error_integral's clip) the observation also holds the error
+    integrals (yaw's 0). The integral moves until e = 0, so the fixed point is e* = 0 at the
+    speed integral I* where T(e=0, I*) holds the speed with T rising in I (returned as
+    "integral"); if no I in +/- the limit holds it, the integral winds to the limit on the side
+    the error drives it and e* is the crossing below at that integral.
     e* is the stable crossing of T - hold·v nearest to e = 0, the one where the excess torque
     rises with the error (a larger error then accelerates the chassis back); NaN if none in
     +/-0.5 m/s. An unstable crossing nearer to 0 is one the speed runs away from."""
-    zeros = np.zeros_like(ERRORS)
-    holding = hold * (v_cmd - ERRORS)
-    obs = np.stack([np.full_like(ERRORS, v_cmd), zeros, ERRORS, zeros, zeros, zeros], -1)
-    if torque_inputs:
-        obs = np.concatenate([obs, np.repeat(holding[:, None], 4, 1)], -1)
-    t = np.asarray(torque(obs.astype(np.float32))).mean(-1)
-    excess = t - holding
-    cross = np.nonzero((excess[:-1] < 0) & (excess[1:] >= 0))[0]
+
+    def excess_torque(errors: np.ndarray, integral: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        zeros = np.zeros_like(errors)
+        holding = hold * (v_cmd - errors)
+        obs = np.stack([np.full_like(errors, v_cmd), zeros, errors, zeros, zeros, zeros], -1)
+        if torque_inputs:
+            obs = np.concatenate([obs, np.repeat(holding[:, None], 4, 1)], -1)
+        if integral_limit is not None:
+            obs = np.concatenate([obs, np.stack([np.broadcast_to(integral, errors.shape), zeros], -1)], -1)
+        t = np.asarray(torque(obs.astype(np.float32))).mean(-1)
+        return t, t - holding
+
+    def nearest_rising(x: np.ndarray, excess: np.ndarray) -> float:
+        cross = np.nonzero((excess[:-1] < 0) & (excess[1:] >= 0))[0]
+        if len(cross) == 0:
+            return float("nan")
+        i = int(cross[np.argmin(np.abs(x[cross]))])
+        return float(x[i] - excess[i] * (x[i + 1] - x[i]) / (excess[i + 1] - excess[i]))
+
+    def gain_at(e: float, integral: float) -> float:
+        errors = np.array([e - 0.01, e + 0.01])
+        t, _ = excess_torque(errors, integral)
+        return float((t[1] - t[0]) / 0.02)
+
+    integral = 0.0
+    out: dict[str, float] = {}
+    if integral_limit is not None:
+        levels = np.linspace(-integral_limit, integral_limit, 2001)
+        _, at_zero = excess_torque(np.zeros_like(levels), levels)
+        i_star = nearest_rising(levels, at_zero)
+        if np.isfinite(i_star):
+            t0, _ = excess_torque(np.zeros(1), i_star)
+            return {"error": 0.0, "gain": gain_at(0.0, i_star),
+                    "feed_forward": float(t0[0] - hold * v_cmd), "integral": i_star}
+        # Too little torque everywhere: the chassis runs slow, e > 0 winds the integral up.
+        integral = integral_limit if at_zero.max() < 0 else -integral_limit
+        out["integral"] = integral
+    t, excess = excess_torque(ERRORS, integral)
     feed_forward = float(np.interp(0.0, ERRORS, t) - hold * v_cmd)
-    if len(cross) == 0:
-        return {"error": float("nan"), "gain": float("nan"), "feed_forward": feed_forward}
-    i = int(cross[np.argmin(np.abs(ERRORS[cross]))])
-    e = ERRORS[i] - excess[i] * (ERRORS[i + 1] - ERRORS[i]) / (excess[i + 1] - excess[i])
-    lo, hi = max(i - 100, 0), min(i + 101, len(ERRORS) - 1)
-    gain = (t[hi] - t[lo]) / (ERRORS[hi] - ERRORS[lo])
-    return {"error": float(e), "gain": float(gain), "feed_forward": feed_forward}
+    e = nearest_rising(ERRORS, excess)
+    gain = gain_at(e, integral) if np.isfinite(e) else float("nan")
+    return {**out, "error": e, "gain": gain, "feed_forward": feed_forward}
 
 
 def table(run_dir: str, commands: int) -> str:
@@ -60,12 +91,17 @@ def table(run_dir: str, commands: int) -> str:
     lines = []
     for pi in policy.load_all(run_dir):
         hold = pi.cfg.robot.wheel_damping / pi.cfg.robot.wheel_radius
-        rows = [equilibrium(pi.act, float(c), hold, pi.cfg.task.obs_torques) for c in v]
+        task = pi.cfg.task
+        limit = task.error_integral_limit if task.obs_error_integral else None
+        rows = [equilibrium(pi.act, float(c), hold, task.obs_torques, limit) for c in v]
         lines += [f"### {pi.label}", "", "| v_cmd | " + " | ".join(f"{c:.2f}" for c in v) + " |",
                   "|---|" + "---|" * len(v)]
         for key, name, fmt in (("error", "e* (m/s)", "{:+.3f}"), ("gain", "gain (N·m per m/s)",
                                "{:.1f}"), ("feed_forward", "T(e=0) - hold (N·m)", "{:+.3f}")):
             lines.append(f"| {name} | " + " | ".join(fmt.format(r[key]) for r in rows) + " |")
+        if limit is not None:
+            lines.append("| speed-error integral I* (m) | " + " | ".join(
+                f"{r['integral']:+.3f}" for r in rows) + " |")
         errs = np.abs([r["error"] for r in rows])
         lines += ["", f"mean |e*| {np.nanmean(errs):.3f} m/s, median gain "
                   f"{np.nanmedian([r['gain'] for r in rows]):.1f} N·m per m/s", ""]

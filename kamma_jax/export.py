@@ -3,7 +3,8 @@
     python -m kamma_jax.export RUN_DIR --out DIR [--agent N|LABEL]
 
 writes to DIR:
-    policy.onnx   observation (6,) or (n, 6) (10 with task.obs_torques) -> wheel torques (4,)
+    policy.onnx   observation (6,) or (n, 6) (+4 with task.obs_torques, +2 with
+                  task.obs_error_integral) -> wheel torques (4,)
                   or (n, 4) in N·m; the normaliser, the MLP, sigmoid, slot mask, wheel
                   embedding and torque mapping and clipping are all in the graph (needs the
                   `onnx` package: extra `export`)
@@ -27,7 +28,7 @@ import numpy as np
 
 from kamma_jax import normalization, policy
 from kamma_jax.envs import observation_fields
-from kamma_jax.envs.skid_steer import TORQUE_FIELDS
+from kamma_jax.envs.skid_steer import INTEGRAL_FIELDS, TORQUE_FIELDS
 from kamma_jax.errors import ArgumentParser, UserError, finish, run_command
 from kamma_jax.trainer import WHEELS
 
@@ -35,7 +36,8 @@ OPSET = 17
 IR_VERSION = 8
 """ONNX opset and IR version of the graph: old enough for every current ONNX Runtime."""
 UNITS = {"v_cmd": "m/s", "omega_cmd": "rad/s", "e_v": "m/s", "e_omega": "rad/s",
-         "a_v": "m/s^2", "a_omega": "rad/s^2", **dict.fromkeys(TORQUE_FIELDS, "N*m")}
+         "a_v": "m/s^2", "a_omega": "rad/s^2", **dict.fromkeys(TORQUE_FIELDS, "N*m"),
+         **dict(zip(INTEGRAL_FIELDS, ("m", "rad"), strict=True))}
 
 
 def policy_arrays(pi: policy.Policy) -> dict[str, np.ndarray]:
@@ -118,7 +120,13 @@ def metadata(pi: policy.Policy, run_dir: Path, files: list[str]) -> dict[str, An
         "observation_notes": "e_v = v_cmd - v, e_omega = omega_cmd - omega; a_v, a_omega are "
                              "the changes of v and omega over the last control step divided by "
                              "its length (0 at the first step); torque_* (if present) are the "
-                             "torques the policy output at the previous step (0 at the first)",
+                             "torques the policy output at the previous step (0 at the first); "
+                             "int_e_v, int_e_omega (if present) sum error*dt since the start, "
+                             "counting only errors below error_integral_band, clipped to "
+                             "+/- error_integral_limit",
+        **({"error_integral": {"band": pi.cfg.task.error_integral_band,
+                               "limit": pi.cfg.task.error_integral_limit}}
+           if pi.cfg.task.obs_error_integral else {}),
         "trained_commands": {"v_cmd": [pi.cfg.task.v_cmd_low, pi.cfg.task.v_cmd_high],
                              "omega_cmd": pi.cfg.task.omega_cmd,
                              "note": "outside them the policy extrapolates; an observation "

@@ -17,7 +17,7 @@ import numpy as np
 
 
 def torques(w: dict[str, np.ndarray], obs: np.ndarray) -> np.ndarray:
-    """Wheel torques (..., 4) in N·m for observations (..., 6; 10 with task.obs_torques) from `w`.
+    """Wheel torques (..., 4) in N·m for observations (..., 6, or wider: policy.json) from `w`.
 
     Computed in float64: near the std floor the normalised inputs reach thousands, where float32
     rounding in another order than XLA's moves a torque by 1e-5 N·m; float64 stays within the
@@ -38,7 +38,7 @@ def torques(w: dict[str, np.ndarray], obs: np.ndarray) -> np.ndarray:
 
 
 def load(path: str | Path) -> Callable[[np.ndarray], np.ndarray]:
-    """obs (6,) or (n, 6) (10 with task.obs_torques) -> torques (4,) or (n, 4) in N·m, from policy.npz."""
+    """obs (6,) or (n, 6) (or wider: policy.json) -> torques (4,) or (n, 4) in N·m, from policy.npz."""
     with np.load(path) as f:
         w = {k: f[k] for k in f.files}
     return lambda obs: torques(w, obs)

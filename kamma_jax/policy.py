@@ -5,10 +5,10 @@
     pi.act([1.5, 0.0, 1.5, 0.0, 0.0, 0.0])           # -> 4 torques [fl, rl, fr, rr] in N·m
 
 The observation is (v_cmd, omega_cmd, e_v, e_omega, a_v, a_omega) (`envs.OBS_FIELDS`), then
-the previous step's four torques for a run trained with `task.obs_torques`
-(`envs.observation_fields`); a batch of shape (n, 6) gives (n, 4). The run's saved policies are
-stacked over its agents; `load` picks one and hides the 4-slot actor layout, the observation
-normaliser and the torque mapping.
+the previous step's four torques for a run trained with `task.obs_torques` and the two error
+integrals with `task.obs_error_integral` (`envs.observation_fields`); a batch of shape (n, 6)
+gives (n, 4). The run's saved policies are stacked over its agents; `load` picks one and hides
+the 4-slot actor layout, the observation normaliser and the torque mapping.
 """
 
 from __future__ import annotations
@@ -50,8 +50,8 @@ class Policy:
         return np.asarray(self._jitted(self.params, np.asarray(obs, np.float32)))
 
     def act(self, obs: Any) -> np.ndarray:
-        """Wheel torques [fl, rl, fr, rr] in N·m for one observation (6,) or a batch (n, 6) (10
-        entries with task.obs_torques)."""
+        """Wheel torques [fl, rl, fr, rr] in N·m for one observation (6,) or a batch (n, 6) (more
+        entries with task.obs_torques or task.obs_error_integral)."""
         return np.asarray(action_to_torques(self.action(obs), self.cfg.robot))
 
 

@@ -226,23 +226,69 @@ def test_privileged_observation_is_the_noise_free_one():
     assert abs(float(s.obs[2]) - (1.5 - v)) > 1e-3 and abs(float(s.obs[3]) - (0.3 - w)) > 1e-3
 
 
-def test_torque_inputs_are_the_previous_commanded_torques():
+@pytest.fixture(scope="module")
+def extras_env():
+    """The default robot observing its previous torques and its error integrals (12 inputs)."""
+    from kamma_jax.envs import SkidSteerEnv
+
+    return SkidSteerEnv(RobotParams(), TaskParams(obs_torques=True, obs_error_integral=True))
+
+
+@pytest.fixture(scope="module")
+def extras_step(extras_env):
+    return jax.jit(extras_env.step)
+
+
+@pytest.fixture(scope="module")
+def extras_reset(extras_env):
+    """Jitted too: a step of an eagerly reset state compiles apart from a step of a stepped one."""
+    return jax.jit(extras_env.reset_to)
+
+
+def test_torque_inputs_are_the_previous_commanded_torques(extras_env, extras_reset, extras_step):
     from kamma_jax.envs import SkidSteerEnv, observation_fields
 
-    plain = SkidSteerEnv(RobotParams(), TaskParams(obs_noise_v=0.1))
-    env = SkidSteerEnv(RobotParams(), TaskParams(obs_noise_v=0.1, obs_torques=True))
-    assert env.observation_size == 10 and observation_fields(env.task)[6:] == (
-        "torque_fl", "torque_rl", "torque_fr", "torque_rr")
+    plain = SkidSteerEnv(RobotParams(), TaskParams())
+    assert extras_env.observation_size == 12 and observation_fields(extras_env.task)[6:] == (
+        "torque_fl", "torque_rl", "torque_fr", "torque_rr", "int_e_v", "int_e_omega")
     key, cmd = jax.random.PRNGKey(3), jnp.array([1.5, 0.0])
-    s0, p0 = env.reset_to(key, cmd), plain.reset_to(key, cmd)
-    np.testing.assert_array_equal(s0.obs, np.concatenate([p0.obs, np.zeros(4)]))
-    # Torque = 1.5 + 1.5 a on [0, 3] N·m: a = (1, -1, 0, 0.5) commands (3, 0, 1.5, 2.25).
+    s0, p0 = extras_reset(key, cmd), plain.reset_to(key, cmd)
+    np.testing.assert_array_equal(s0.obs, np.concatenate([p0.obs, np.zeros(6)]))
+    # Torque = 1.5 + 1.5 a on [0, 3] N·m: a = (1, -1, 0, 0.5) commands (3, 0, 1.5, 2.25). The
+    # speed error after one step from rest, 1.5 - v > 1.3 m/s, is outside the 0.2 band: the
+    # speed integral stays 0 (the yaw error, tiny, enters it).
     action = jnp.array([1.0, -1.0, 0.0, 0.5])
-    s1, p1 = env.step(s0, action), plain.step(p0, action)
-    np.testing.assert_array_equal(s1.obs, np.concatenate([p1.obs, [3.0, 0.0, 1.5, 2.25]]))
-    np.testing.assert_array_equal(s1.info["privileged_obs"][6:], [3.0, 0.0, 1.5, 2.25])
+    s1, p1 = extras_step(s0, action), plain.step(p0, action)
+    np.testing.assert_allclose(s1.obs[:10], np.concatenate([p1.obs, [3.0, 0.0, 1.5, 2.25]]), atol=1e-6)
+    np.testing.assert_array_equal(s1.info["privileged_obs"][6:10], [3.0, 0.0, 1.5, 2.25])
+    assert float(s1.obs[10]) == 0.0
+    np.testing.assert_allclose(s1.obs[11], 0.1 * float(p1.obs[3]), rtol=1e-5, atol=1e-9)
     with pytest.raises(ValueError, match="task.obs_torques"):
         TaskParams(obs_torques="yes")
+
+
+def test_error_integrals_sum_the_errors_inside_the_band(extras_env, extras_reset, extras_step):
+    from kamma_jax.envs.skid_steer import integrate_errors
+
+    # At rest with zero torque (action -1) under a 0.1 m/s, 0.05 rad/s command, both errors stay
+    # inside the 0.2 band: after n steps of 0.1 s the integrals are 0.01 n m and 0.005 n rad.
+    s = extras_reset(jax.random.PRNGKey(3), jnp.array([0.1, 0.05]))
+    for n in range(1, 4):
+        s = extras_step(s, -jnp.ones(4))
+        np.testing.assert_allclose(s.obs[10:], [0.01 * n, 0.005 * n], atol=1e-6)
+        np.testing.assert_array_equal(s.info["privileged_obs"][10:], s.obs[10:])
+    # Hand-made steps (dt 0.1, band 0.2, limit 0.5): 0.45 + 0.1 * 0.1 = 0.46; e = -0.3 is
+    # outside the band; 0.49 + 0.015 clips to 0.5.
+    task = extras_env.task
+    obs = lambda e_v, e_w: jnp.array([0.0, 0.0, e_v, e_w, 0.0, 0.0])  # noqa: E731
+    np.testing.assert_allclose(integrate_errors(jnp.array([0.45, 0.0]), obs(0.1, -0.3), task, 0.1),
+                               [0.46, 0.0], atol=1e-7)
+    np.testing.assert_allclose(integrate_errors(jnp.array([0.49, -0.49]), obs(0.15, -0.15), task, 0.1),
+                               [0.5, -0.5], atol=1e-7)
+    with pytest.raises(ValueError, match="task.obs_error_integral"):
+        TaskParams(obs_error_integral=1)
+    with pytest.raises(ValueError, match="task.error_integral_limit"):
+        TaskParams(error_integral_limit=-0.1)
 
 
 @pytest.mark.parametrize("field, value, message", [

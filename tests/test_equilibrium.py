@@ -36,8 +36,8 @@ def test_the_stable_crossing_is_chosen_over_a_nearer_unstable_one():
     # T = hold (v_cmd - e) + 20 (e - 0.05)(e + 0.02) at v_cmd 1.5: the excess torque crosses 0
     # at e = -0.02 falling (slope -1.4: a faster chassis brakes less, it runs away) and at
     # e = +0.05 rising (slope +1.4, stable). The settling error is +0.05, the gain there
-    # dT/de = -HOLD + 20 (2 e - 0.03) = 1.4 - HOLD (measured over +/-0.01 m/s around the
-    # crossing's 0.1 mm/s cell, whose centre 0.04995 gives 0.002 less).
+    # dT/de = -HOLD + 20 (2 e - 0.03) = 1.4 - HOLD (measured over +/-0.01 m/s around e*; the
+    # quadratic's central difference is exact).
     def torque(obs):
         e = obs[:, 2:3]
         return np.repeat(HOLD * (1.5 - e) + 20 * (e - 0.05) * (e + 0.02), 4, axis=1)
@@ -55,6 +55,21 @@ def test_an_incremental_policy_settles_on_the_command_under_any_damping():
         r = equilibrium(incremental, 1.5, hold, torque_inputs=True)
         assert r["error"] == pytest.approx(0.02, abs=2e-5)
         assert r["gain"] == pytest.approx(5.0 - hold, rel=1e-4)
+
+
+def test_a_pi_policy_settles_on_the_command_at_the_integral_that_holds_the_speed():
+    # T = 0.2 + 8.75 e + 2 I at v_cmd 1.5: at e = 0 the holding torque 0.510638 needs
+    # I* = (0.510638 - 0.2) / 2 = 0.155319 m; halved damping (0.255319) needs I* = 0.027660.
+    pi_law = lambda obs: np.repeat(0.2 + 8.75 * obs[:, 2:3] + 2.0 * obs[:, 6:7], 4, axis=1)  # noqa: E731
+    for hold, i_star in ((HOLD, 0.155319), (0.5 * HOLD, 0.027660)):
+        r = equilibrium(pi_law, 1.5, hold, integral_limit=0.5)
+        assert r["error"] == 0.0 and r["integral"] == pytest.approx(i_star, abs=1e-5)
+        assert r["gain"] == pytest.approx(8.75, rel=1e-4)
+        assert r["feed_forward"] == pytest.approx(0.0, abs=1e-5)
+    # With I clipped at 0.1 m the most it adds is 0.2 N·m: short of 0.310638, the integral
+    # winds up to +0.1 and e* = (0.510638 - 0.2 - 0.2) / (8.75 + HOLD) = 0.012171.
+    r = equilibrium(pi_law, 1.5, HOLD, integral_limit=0.1)
+    assert r["integral"] == 0.1 and r["error"] == pytest.approx(0.012171, abs=2e-5)
 
 
 def test_a_policy_that_never_meets_the_damping_has_no_equilibrium():

@@ -92,3 +92,14 @@ def test_native_observation_carries_the_previous_torques():
     to_action = jax.jit(lambda t: torques_to_action(t, env.robot, 4))
     _, tau, _ = native.episode_from_rest(env, lambda o: np.asarray(to_action(o[6:10] + 0.3)), 1.5, 5)
     np.testing.assert_allclose(tau, np.repeat(0.3 * np.arange(1, 6)[:, None], 4, 1), atol=1e-5)
+
+
+def test_native_observation_carries_the_error_integral():
+    """With task.obs_error_integral and zero torque at a 0.1 m/s command the chassis stays at
+    rest, e_v = 0.1 is inside the band and the speed integral reads 0.01 m more each step."""
+    from kamma_jax.envs import RobotParams, SkidSteerEnv, TaskParams
+
+    env = SkidSteerEnv(RobotParams(), TaskParams(obs_error_integral=True))
+    seen = []
+    native.episode_from_rest(env, lambda o: seen.append(o[6]) or -np.ones(4), 0.1, 4)
+    np.testing.assert_allclose(seen, [0.0, 0.01, 0.02, 0.03], atol=1e-6)
