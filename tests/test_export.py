@@ -64,3 +64,19 @@ def test_export_command_names_a_missing_agent(run_dir, tmp_path, capsys):
     assert run_command(lambda: export.main([str(run_dir), "--out", str(tmp_path),
                                             "--agent", "nobody"])) == 2
     assert "d4/seed0, d1/seed0" in capsys.readouterr().err
+
+
+def test_metadata_lists_the_extra_inputs_in_order_with_units():
+    from types import SimpleNamespace
+
+    from kamma_jax.envs import RobotParams, TaskParams
+
+    task = TaskParams(obs_torques=True, obs_error_integral=True, error_integral_band=0.1)
+    pi = SimpleNamespace(label="a", cfg=SimpleNamespace(task=task, robot=RobotParams()))
+    meta = export.metadata(pi, Path("run"), [])
+    assert [(o["name"], o["unit"]) for o in meta["observation"]][5:] == [
+        ("a_omega", "rad/s^2"), ("torque_fl", "N*m"), ("torque_rl", "N*m"), ("torque_fr", "N*m"),
+        ("torque_rr", "N*m"), ("int_e_v", "m"), ("int_e_omega", "rad")]
+    assert meta["error_integral"] == {"band": 0.1, "limit": 0.5}
+    plain = SimpleNamespace(label="a", cfg=SimpleNamespace(task=TaskParams(), robot=RobotParams()))
+    assert "error_integral" not in export.metadata(plain, Path("run"), [])
