@@ -34,10 +34,11 @@ def equilibrium(torque: Callable[[np.ndarray], np.ndarray], v_cmd: float, hold: 
     whose torque both holds the speed and repeats itself, and the gain is dT/de along those
     observations (the policy's own gain less c/R).
     With `integral_limit` (task.obs_error_integral's clip) the observation also holds the error
-    integrals (yaw's 0). The integral moves until e = 0, so the fixed point is e* = 0 at the
-    speed integral I* where T(e=0, I*) holds the speed with T rising in I (returned as
-    "integral"); if no I in +/- the limit holds it, the integral winds to the limit on the side
-    the error drives it and e* is the crossing below at that integral.
+    integrals (yaw's 0). At each speed integral I the speed settles at e*(I), and the integral
+    moves with e*'s sign from where it starts, I = 0: the fixed point is e* = 0 at the first
+    I* in that direction where e*(I) falls through 0 as I rises (returned as "integral"); with
+    none before the limit (or before a level with no e*) the integral winds up to there and e*
+    is the one there.
     e* is the stable crossing of T - hold·v nearest to e = 0, the one where the excess torque
     rises with the error (a larger error then accelerates the chassis back); NaN if none in
     +/-0.5 m/s. An unstable crossing nearer to 0 is one the speed runs away from."""
@@ -60,29 +61,32 @@ def equilibrium(torque: Callable[[np.ndarray], np.ndarray], v_cmd: float, hold: 
         i = int(cross[np.argmin(np.abs(x[cross]))])
         return float(x[i] - excess[i] * (x[i + 1] - x[i]) / (excess[i + 1] - excess[i]))
 
-    def gain_at(e: float, integral: float) -> float:
-        errors = np.array([e - 0.01, e + 0.01])
-        t, _ = excess_torque(errors, integral)
-        return float((t[1] - t[0]) / 0.02)
+    def settle(integral: float) -> dict[str, float]:
+        t, excess = excess_torque(ERRORS, integral)
+        e = nearest_rising(ERRORS, excess)
+        feed_forward = float(np.interp(0.0, ERRORS, t) - hold * v_cmd)
+        if not np.isfinite(e):
+            return {"error": e, "gain": float("nan"), "feed_forward": feed_forward}
+        pair, _ = excess_torque(np.array([e - 0.01, e + 0.01]), integral)
+        return {"error": e, "gain": float((pair[1] - pair[0]) / 0.02), "feed_forward": feed_forward}
 
-    integral = 0.0
-    out: dict[str, float] = {}
-    if integral_limit is not None:
-        levels = np.linspace(-integral_limit, integral_limit, 2001)
-        _, at_zero = excess_torque(np.zeros_like(levels), levels)
-        i_star = nearest_rising(levels, at_zero)
-        if np.isfinite(i_star):
-            t0, _ = excess_torque(np.zeros(1), i_star)
-            return {"error": 0.0, "gain": gain_at(0.0, i_star),
-                    "feed_forward": float(t0[0] - hold * v_cmd), "integral": i_star}
-        # Too little torque everywhere: the chassis runs slow, e > 0 winds the integral up.
-        integral = integral_limit if at_zero.max() < 0 else -integral_limit
-        out["integral"] = integral
-    t, excess = excess_torque(ERRORS, integral)
-    feed_forward = float(np.interp(0.0, ERRORS, t) - hold * v_cmd)
-    e = nearest_rising(ERRORS, excess)
-    gain = gain_at(e, integral) if np.isfinite(e) else float("nan")
-    return {**out, "error": e, "gain": gain, "feed_forward": feed_forward}
+    if integral_limit is None:
+        return settle(0.0)
+    levels = np.linspace(-integral_limit, integral_limit, 101)
+    settled = np.array([settle(i)["error"] for i in levels])
+    start = len(levels) // 2
+    if not np.isfinite(settled[start]) or settled[start] == 0:
+        return {**settle(0.0), "integral": 0.0}
+    step = 1 if settled[start] > 0 else -1
+    k = start
+    while 0 <= k + step < len(levels) and np.isfinite(settled[k + step]) and (
+            settled[k + step] * step > 0):
+        k += step
+    if 0 <= k + step < len(levels) and np.isfinite(settled[k + step]):
+        lo, hi = sorted((k, k + step))
+        i_star = float(levels[lo] + settled[lo] * (levels[hi] - levels[lo]) / (settled[lo] - settled[hi]))
+        return {**settle(i_star), "error": 0.0, "integral": i_star}
+    return {**settle(float(levels[k])), "integral": float(levels[k])}
 
 
 def table(run_dir: str, commands: int) -> str:
@@ -100,8 +104,11 @@ def table(run_dir: str, commands: int) -> str:
                                "{:.1f}"), ("feed_forward", "T(e=0) - hold (N·m)", "{:+.3f}")):
             lines.append(f"| {name} | " + " | ".join(fmt.format(r[key]) for r in rows) + " |")
         if limit is not None:
-            lines.append("| speed-error integral I* (m) | " + " | ".join(
-                f"{r['integral']:+.3f}" for r in rows) + " |")
+            lines += ["| speed-error integral I* (m) | " + " | ".join(
+                f"{r['integral']:+.3f}" for r in rows) + " |", "",
+                "(static, from I = 0 with a_v = 0 and the yaw integral 0: a learned policy never "
+                "sees e near 0 at I = 0, so where this disagrees with the ramp's steady-state "
+                "error in eval.json, the rollout is right)"]
         errs = np.abs([r["error"] for r in rows])
         lines += ["", f"mean |e*| {np.nanmean(errs):.3f} m/s, median gain "
                   f"{np.nanmedian([r['gain'] for r in rows]):.1f} N·m per m/s", ""]
