@@ -73,7 +73,8 @@ def equilibrium(torque: Callable[[np.ndarray], np.ndarray], v_cmd: float, hold: 
     if integral_limit is None:
         return settle(0.0)
     levels = np.linspace(-integral_limit, integral_limit, 101)
-    settled = np.array([settle(i)["error"] for i in levels])
+    results = [settle(float(i)) for i in levels]
+    settled = np.array([r["error"] for r in results])
     start = len(levels) // 2
     if not np.isfinite(settled[start]) or settled[start] == 0:
         return {**settle(0.0), "integral": 0.0}
@@ -86,7 +87,7 @@ def equilibrium(torque: Callable[[np.ndarray], np.ndarray], v_cmd: float, hold: 
         lo, hi = sorted((k, k + step))
         i_star = float(levels[lo] + settled[lo] * (levels[hi] - levels[lo]) / (settled[lo] - settled[hi]))
         return {**settle(i_star), "error": 0.0, "integral": i_star}
-    return {**settle(float(levels[k])), "integral": float(levels[k])}
+    return {**results[k], "integral": float(levels[k])}
 
 
 def table(run_dir: str, commands: int) -> str:
