@@ -13,7 +13,8 @@
 # agents, one program, ~5 min); dr4d2x: dr4d with twice
 # the training episodes (is DR's nominal cost a budget the randomised task needs? ~8 min);
 # drdefault: the DR presets as they are now (fine inputs, CAPS, privileged critic), KAMMA-GV and
-# KAMMA 4D, 5 seeds each (configs/grids/dr-default.yaml; 10 agents, ~7 min); newton: the raw
+# KAMMA 4D, 5 seeds each, and KAMMA-GV with the error integrals (configs/grids/dr-default.yaml;
+# 15 agents in two programs, ~11 min); newton: the raw
 # rollout at Newton 4/8 against 1/4 with the elliptic cone (envs/PHYSICS.md: equal speeds to 2e-6
 # m/s without sliding), 256, 4,096 and 23,040 envs (the thesis grid's 90 agents x 256; ~2 min);
 # throughput, cone: the trainer at 64 vs 16 updates and the friction cones' cost; diagnosis:

@@ -4,6 +4,9 @@
 # (configs/kamma-gv.yaml and configs/kamma.yaml, the same seeds). At small size this learner was
 # level with the Controller on the shift suite (results/small-cpu-asym-dr). Evaluate each on the
 # shift suite afterwards (python -m kamma_jax.evaluate RUN --suite robustness).
+# kamma-gv-dr-integral adds the error integrals to the inputs (task.obs_error_integral; at small
+# size over 10 seeds: halved damping 1.006x the Controller vs the preset's 1.046x,
+# results/small-cpu-dr-integral); its inputs differ, so it trains as a second program.
 name: dr-default
 seeds: 5
 seed: 20
@@ -13,5 +16,9 @@ set:
 variants:
   kamma-gv-dr: configs/dr/kamma-gv.yaml
   kamma-dr: configs/dr/kamma.yaml
+  kamma-gv-dr-integral:
+    config: configs/dr/kamma-gv.yaml
+    set:
+      - task.obs_error_integral=true
 tables:
-  dr: [kamma-gv-dr, kamma-dr, controller]
+  dr: [kamma-gv-dr, kamma-dr, kamma-gv-dr-integral, controller]
