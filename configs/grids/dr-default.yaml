@@ -6,7 +6,7 @@
 # shift suite afterwards (python -m kamma_jax.evaluate RUN --suite robustness).
 # kamma-gv-dr-integral adds the error integrals to the inputs (task.obs_error_integral; at small
 # size over 10 seeds: halved damping 1.006x the Controller vs the preset's 1.046x,
-# results/small-cpu-dr-integral); its inputs differ, so it trains as a second program.
+# results/small-cpu-dr-integral-seeds25); its inputs differ, so it trains as a second program.
 name: dr-default
 seeds: 5
 seed: 20
