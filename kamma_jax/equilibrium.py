@@ -77,7 +77,7 @@ def equilibrium(torque: Callable[[np.ndarray], np.ndarray], v_cmd: float, hold: 
     settled = np.array([r["error"] for r in results])
     start = len(levels) // 2
     if not np.isfinite(settled[start]) or settled[start] == 0:
-        return {**settle(0.0), "integral": 0.0}
+        return {**results[start], "integral": 0.0}
     step = 1 if settled[start] > 0 else -1
     k = start
     while 0 <= k + step < len(levels) and np.isfinite(settled[k + step]) and (

@@ -75,6 +75,11 @@ def test_a_pi_policy_settles_on_the_command_at_the_integral_that_holds_the_speed
 def test_a_policy_that_never_meets_the_damping_has_no_equilibrium():
     r = equilibrium(lambda obs: np.zeros((len(obs), 4)), 1.0, -HOLD)
     assert np.isnan(r["error"]) and np.isnan(r["gain"])
+    # With integrals there is no e* at I = 0 to move the integral: it stays at 0, and the
+    # feed-forward error is the zero torque less the (negative) holding torque, +HOLD·1 m/s.
+    r = equilibrium(lambda obs: np.zeros((len(obs), 4)), 1.0, -HOLD, integral_limit=0.5)
+    assert np.isnan(r["error"]) and r["integral"] == 0.0
+    assert r["feed_forward"] == pytest.approx(HOLD, rel=1e-6)
 
 
 def test_the_command_rejects_too_few_commands(capsys):
