@@ -36,9 +36,11 @@ def equilibrium(torque: Callable[[np.ndarray], np.ndarray], v_cmd: float, hold: 
     With `integral_limit` (task.obs_error_integral's clip) the observation also holds the error
     integrals (yaw's 0). At each speed integral I the speed settles at e*(I), and the integral
     moves with e*'s sign from where it starts, I = 0: the fixed point is e* = 0 at the first
-    I* in that direction where e*(I) falls through 0 as I rises (returned as "integral"); with
-    none before the limit (or before a level with no e*) the integral winds up to there and e*
-    is the one there.
+    I* in that direction where e*(I) changes sign (returned as "integral"); with none before
+    the limit the integral winds up to there and e* is the one there. At a level with no e* the
+    speed runs away from the command in the direction of the excess torque at e = 0, and the
+    integral with it; a sign change next to such a level is placed where that excess torque
+    changes sign, and with none the integral stops at the last level with an e*.
     e* is the stable crossing of T - hold·v nearest to e = 0, the one where the excess torque
     rises with the error (a larger error then accelerates the chassis back); NaN if none in
     +/-0.5 m/s. An unstable crossing nearer to 0 is one the speed runs away from."""
@@ -75,18 +77,20 @@ def equilibrium(torque: Callable[[np.ndarray], np.ndarray], v_cmd: float, hold: 
     levels = np.linspace(-integral_limit, integral_limit, 101)
     results = [settle(float(i)) for i in levels]
     settled = np.array([r["error"] for r in results])
-    start = len(levels) // 2
-    if not np.isfinite(settled[start]) or settled[start] == 0:
+    ff = np.array([r["feed_forward"] for r in results])
+    direction = np.where(np.isfinite(settled), np.sign(settled), -np.sign(ff))
+    k = start = len(levels) // 2
+    step = int(direction[start])
+    if step == 0:
         return {**results[start], "integral": 0.0}
-    step = 1 if settled[start] > 0 else -1
-    k = start
-    while 0 <= k + step < len(levels) and np.isfinite(settled[k + step]) and (
-            settled[k + step] * step > 0):
+    while 0 <= k + step < len(levels) and direction[k + step] == step:
         k += step
-    if 0 <= k + step < len(levels) and np.isfinite(settled[k + step]):
+    if 0 <= k + step < len(levels):
         lo, hi = sorted((k, k + step))
-        i_star = float(levels[lo] + settled[lo] * (levels[hi] - levels[lo]) / (settled[lo] - settled[hi]))
-        return {**settle(i_star), "error": 0.0, "integral": i_star}
+        y = settled if np.isfinite(settled[[lo, hi]]).all() else ff
+        if y[lo] * y[hi] <= 0 and y[lo] != y[hi]:
+            i_star = float(levels[lo] - y[lo] * (levels[hi] - levels[lo]) / (y[hi] - y[lo]))
+            return {**settle(i_star), "error": 0.0, "integral": i_star}
     return {**results[k], "integral": float(levels[k])}
 
 

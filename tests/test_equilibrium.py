@@ -75,11 +75,25 @@ def test_a_pi_policy_settles_on_the_command_at_the_integral_that_holds_the_speed
 def test_a_policy_that_never_meets_the_damping_has_no_equilibrium():
     r = equilibrium(lambda obs: np.zeros((len(obs), 4)), 1.0, -HOLD)
     assert np.isnan(r["error"]) and np.isnan(r["gain"])
-    # With integrals there is no e* at I = 0 to move the integral: it stays at 0, and the
-    # feed-forward error is the zero torque less the (negative) holding torque, +HOLD·1 m/s.
+    # With integrals the excess torque at e = 0 is the zero torque less the (negative) holding
+    # torque, +HOLD·1 m/s at every integral: the speed runs off upwards, the integral winds down
+    # to its clip and there is still no e*.
     r = equilibrium(lambda obs: np.zeros((len(obs), 4)), 1.0, -HOLD, integral_limit=0.5)
-    assert np.isnan(r["error"]) and r["integral"] == 0.0
+    assert np.isnan(r["error"]) and r["integral"] == -0.5
     assert r["feed_forward"] == pytest.approx(HOLD, rel=1e-6)
+
+
+def test_a_pi_policy_with_no_crossing_at_zero_integral_winds_down_to_its_fixed_point():
+    # T = 3 + 2 e + 4 I at v_cmd 1.5: at I = 0 the excess torque 2.489362 + 2.340426 e is positive
+    # over all of +/-0.5 m/s (no e*), so the speed runs above the command and I falls. e* exists
+    # from I = -0.330 down and is 0 at I* = -(3 - 0.510638) / 4 = -0.622340, gain 2.
+    law = lambda obs: np.repeat(3.0 + 2.0 * obs[:, 2:3] + 4.0 * obs[:, 6:7], 4, axis=1)  # noqa: E731
+    r = equilibrium(law, 1.5, HOLD, integral_limit=1.0)
+    assert r["error"] == 0.0 and r["integral"] == pytest.approx(-0.622340, abs=1e-5)
+    assert r["gain"] == pytest.approx(2.0, rel=1e-4)
+    # Clipped at 0.5 it winds to -0.5, where e* = -(2.489362 - 2) / 2.340426 = -0.209091.
+    r = equilibrium(law, 1.5, HOLD, integral_limit=0.5)
+    assert r["integral"] == -0.5 and r["error"] == pytest.approx(-0.209091, abs=2e-5)
 
 
 def test_the_command_rejects_too_few_commands(capsys):
