@@ -2,7 +2,9 @@
 # The GPU sweep, started by benchmarks/device/call.sh in the background: runs the steps named in
 # /tmp/res/steps (call.sh's second argument) in that order. thesis, tuned: the nine-variant
 # grids at 10 seeds (90 agents each; issue 10's final tables, issue 11's grid timing); gv, 4d:
-# the project default's KAMMA-GV and KAMMA 4D at 10 seeds (tuned grid); gvcos, 4dcos: KAMMA-GV
+# the project default's KAMMA-GV and KAMMA 4D at 10 seeds (tuned grid); tuned7: the tuned grid's
+# other seven variants (70 agents in two programs, 40 and 30: a cut-off call keeps the first whole; its
+# KAMMA 4D and KAMMA-GV rows are results/gpu-project-default's); gvcos, 4dcos: KAMMA-GV
 # and KAMMA 4D with cosine-annealed learning rates (configs/grids/anneal.yaml; seeds of gv and
 # 4d); anneal: 4d, 4dcos and gvcos as one program (30 agents: the GPU is far from saturated by
 # 10); 4dgvcos: 4d and gvcos as one program (20 agents); smooth: KAMMA 4D with and without the
@@ -45,6 +47,8 @@ for s in $(cat $S/steps); do
   case ${s%%:*} in
     thesis) grid thesis thesis ;;
     tuned) grid tuned tuned ;;
+    tuned7) grid tuned7 tuned --variants ka-ddpg-1d ka-ddpg-2d ka-ddpg-4d kamma-il kamma-bd \
+      kamma-gv-fifo kamma-bd-fifo --max-agents 40 ;;
     gv) grid gv tuned --variants kamma-gv ;;
     4d) grid 4d tuned --variants kamma ;;
     gvcos) grid gvcos anneal --variants kamma-gv-lrcos ;;

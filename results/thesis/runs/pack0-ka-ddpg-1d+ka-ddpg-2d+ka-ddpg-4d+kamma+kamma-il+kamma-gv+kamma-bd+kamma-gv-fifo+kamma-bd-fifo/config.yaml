@@ -1,5 +1,5 @@
 name: ka-ddpg-1d
-description: KA-DDPG 1D, no curriculum, 1M replay
+description: KA-DDPG 1D, no curriculum, 1M replay (thesis hyperparameters)
 robot:
   mass: 25.0
   track_width: 0.5
@@ -17,6 +17,7 @@ robot:
   control_hz: 10
   episode_steps: 100
   wheel_geom: sphere
+  friction_cone: elliptic
   solver_iterations: 4
   ls_iterations: 8
   arena_half_size: 50.0
@@ -37,6 +38,34 @@ task:
   expert_komega: 0.665
   obs_noise_v: 0.0
   obs_noise_omega: 0.0
+  obs_torques: false
+  obs_error_integral: false
+  error_integral_band: 0.2
+  error_integral_limit: 0.5
+randomization:
+  enabled: false
+  mass_scale:
+  - 0.8
+  - 1.2
+  friction_scale:
+  - 0.7
+  - 1.1
+  damping_scale:
+  - 0.5
+  - 1.5
+  inertia_scale:
+  - 0.8
+  - 1.2
+  torque_gain:
+  - 0.9
+  - 1.1
+  noise_v:
+  - 0.0
+  - 0.02
+  noise_omega:
+  - 0.0
+  - 0.02
+  latency_prob: 0.25
 agent:
   algo: ka-ddpg
   hidden:
@@ -45,18 +74,45 @@ agent:
   - 128
   actor_lr: 0.0003
   critic_lr: 0.001
+  lr_final: 1.0
   batch_size: 512
   replay_capacity: 1000000
   noise_std: 0.1
   tau: 0.01
   gamma: 0.999
   updates_per_step: 16
+  n_step: 1
   learning_starts: 2048
   guide_norm: norm
+  core: ddpg
+  critics: 0
+  critic_layernorm: false
+  critic_privileged: false
+  obs_norm: false
+  fine_inputs: 0.0
+  reward_scale: 1.0
+  q_bound: false
+  actor_preact_penalty: 0.0
+  smooth_temporal: 0.0
+  smooth_spatial: 0.0
+  smooth_sigma: 0.05
+  noise_std_max: 0.0
+  target_noise: 0.1
+  target_noise_clip: 0.25
+  policy_delay: 2
+  bootstrap_truncation: true
+  expert_q_filter: false
+  policy_average_steps: 0
 schedule:
   kind: linear
   decay_steps: 300000
   stages: 4
+  trigger: clock
+  p_max: 0.9
+  p_min: 0.0
+  p_step: 0.1
+  handover_ratio: 1.1
+  takeback_ratio: 1.5
 curriculum:
   kind: none
   horizon_steps: 300000
@@ -66,6 +122,12 @@ curriculum:
   gv_sigma_end: 0.5
   gv_stages: 0
   bd_std: 0.05
+  trigger: clock
+  level_step: 0.1
+  advance_ratio: 1.1
+probe:
+  envs: 0
+  window: 8
 train:
   num_envs: 256
   episodes: 5000
@@ -76,3 +138,4 @@ train:
   keep_checkpoints: 2
   checkpoint_replay: false
   evaluate: true
+  eval_commands: 50

@@ -3,9 +3,16 @@
   - 20
   - 21
   - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
   config:
     name: ka-ddpg-1d
-    description: KA-DDPG 1D, no curriculum, 1M replay
+    description: KA-DDPG 1D, no curriculum, 1M replay (thesis hyperparameters)
     robot:
       mass: 25.0
       track_width: 0.5
@@ -23,6 +30,7 @@
       control_hz: 10
       episode_steps: 100
       wheel_geom: sphere
+      friction_cone: elliptic
       solver_iterations: 4
       ls_iterations: 8
       arena_half_size: 50.0
@@ -43,6 +51,34 @@
       expert_komega: 0.665
       obs_noise_v: 0.0
       obs_noise_omega: 0.0
+      obs_torques: false
+      obs_error_integral: false
+      error_integral_band: 0.2
+      error_integral_limit: 0.5
+    randomization:
+      enabled: false
+      mass_scale:
+      - 0.8
+      - 1.2
+      friction_scale:
+      - 0.7
+      - 1.1
+      damping_scale:
+      - 0.5
+      - 1.5
+      inertia_scale:
+      - 0.8
+      - 1.2
+      torque_gain:
+      - 0.9
+      - 1.1
+      noise_v:
+      - 0.0
+      - 0.02
+      noise_omega:
+      - 0.0
+      - 0.02
+      latency_prob: 0.25
     agent:
       algo: ka-ddpg
       hidden:
@@ -51,18 +87,45 @@
       - 128
       actor_lr: 0.0003
       critic_lr: 0.001
+      lr_final: 1.0
       batch_size: 512
       replay_capacity: 1000000
       noise_std: 0.1
       tau: 0.01
       gamma: 0.999
       updates_per_step: 16
+      n_step: 1
       learning_starts: 2048
       guide_norm: norm
+      core: ddpg
+      critics: 0
+      critic_layernorm: false
+      critic_privileged: false
+      obs_norm: false
+      fine_inputs: 0.0
+      reward_scale: 1.0
+      q_bound: false
+      actor_preact_penalty: 0.0
+      smooth_temporal: 0.0
+      smooth_spatial: 0.0
+      smooth_sigma: 0.05
+      noise_std_max: 0.0
+      target_noise: 0.1
+      target_noise_clip: 0.25
+      policy_delay: 2
+      bootstrap_truncation: true
+      expert_q_filter: false
+      policy_average_steps: 0
     schedule:
       kind: linear
       decay_steps: 300000
       stages: 4
+      trigger: clock
+      p_max: 0.9
+      p_min: 0.0
+      p_step: 0.1
+      handover_ratio: 1.1
+      takeback_ratio: 1.5
     curriculum:
       kind: none
       horizon_steps: 300000
@@ -72,6 +135,12 @@
       gv_sigma_end: 0.5
       gv_stages: 0
       bd_std: 0.05
+      trigger: clock
+      level_step: 0.1
+      advance_ratio: 1.1
+    probe:
+      envs: 0
+      window: 8
     train:
       num_envs: 256
       episodes: 5000
@@ -82,14 +151,22 @@
       keep_checkpoints: 2
       checkpoint_replay: false
       evaluate: true
+      eval_commands: 50
 - name: ka-ddpg-2d
   seeds:
   - 20
   - 21
   - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
   config:
     name: ka-ddpg-2d
-    description: KA-DDPG 2D, no curriculum, 1M replay
+    description: KA-DDPG 2D, no curriculum, 1M replay (thesis hyperparameters)
     robot:
       mass: 25.0
       track_width: 0.5
@@ -107,6 +184,7 @@
       control_hz: 10
       episode_steps: 100
       wheel_geom: sphere
+      friction_cone: elliptic
       solver_iterations: 4
       ls_iterations: 8
       arena_half_size: 50.0
@@ -127,6 +205,34 @@
       expert_komega: 0.665
       obs_noise_v: 0.0
       obs_noise_omega: 0.0
+      obs_torques: false
+      obs_error_integral: false
+      error_integral_band: 0.2
+      error_integral_limit: 0.5
+    randomization:
+      enabled: false
+      mass_scale:
+      - 0.8
+      - 1.2
+      friction_scale:
+      - 0.7
+      - 1.1
+      damping_scale:
+      - 0.5
+      - 1.5
+      inertia_scale:
+      - 0.8
+      - 1.2
+      torque_gain:
+      - 0.9
+      - 1.1
+      noise_v:
+      - 0.0
+      - 0.02
+      noise_omega:
+      - 0.0
+      - 0.02
+      latency_prob: 0.25
     agent:
       algo: ka-ddpg
       hidden:
@@ -135,18 +241,45 @@
       - 128
       actor_lr: 0.0003
       critic_lr: 0.001
+      lr_final: 1.0
       batch_size: 512
       replay_capacity: 1000000
       noise_std: 0.1
       tau: 0.01
       gamma: 0.999
       updates_per_step: 16
+      n_step: 1
       learning_starts: 2048
       guide_norm: norm
+      core: ddpg
+      critics: 0
+      critic_layernorm: false
+      critic_privileged: false
+      obs_norm: false
+      fine_inputs: 0.0
+      reward_scale: 1.0
+      q_bound: false
+      actor_preact_penalty: 0.0
+      smooth_temporal: 0.0
+      smooth_spatial: 0.0
+      smooth_sigma: 0.05
+      noise_std_max: 0.0
+      target_noise: 0.1
+      target_noise_clip: 0.25
+      policy_delay: 2
+      bootstrap_truncation: true
+      expert_q_filter: false
+      policy_average_steps: 0
     schedule:
       kind: linear
       decay_steps: 300000
       stages: 4
+      trigger: clock
+      p_max: 0.9
+      p_min: 0.0
+      p_step: 0.1
+      handover_ratio: 1.1
+      takeback_ratio: 1.5
     curriculum:
       kind: none
       horizon_steps: 300000
@@ -156,6 +289,12 @@
       gv_sigma_end: 0.5
       gv_stages: 0
       bd_std: 0.05
+      trigger: clock
+      level_step: 0.1
+      advance_ratio: 1.1
+    probe:
+      envs: 0
+      window: 8
     train:
       num_envs: 256
       episodes: 5000
@@ -166,14 +305,22 @@
       keep_checkpoints: 2
       checkpoint_replay: false
       evaluate: true
+      eval_commands: 50
 - name: ka-ddpg-4d
   seeds:
   - 20
   - 21
   - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
   config:
     name: ka-ddpg-4d
-    description: KA-DDPG 4D, no curriculum, 1M replay
+    description: KA-DDPG 4D, no curriculum, 1M replay (thesis hyperparameters)
     robot:
       mass: 25.0
       track_width: 0.5
@@ -191,6 +338,7 @@
       control_hz: 10
       episode_steps: 100
       wheel_geom: sphere
+      friction_cone: elliptic
       solver_iterations: 4
       ls_iterations: 8
       arena_half_size: 50.0
@@ -211,6 +359,34 @@
       expert_komega: 0.665
       obs_noise_v: 0.0
       obs_noise_omega: 0.0
+      obs_torques: false
+      obs_error_integral: false
+      error_integral_band: 0.2
+      error_integral_limit: 0.5
+    randomization:
+      enabled: false
+      mass_scale:
+      - 0.8
+      - 1.2
+      friction_scale:
+      - 0.7
+      - 1.1
+      damping_scale:
+      - 0.5
+      - 1.5
+      inertia_scale:
+      - 0.8
+      - 1.2
+      torque_gain:
+      - 0.9
+      - 1.1
+      noise_v:
+      - 0.0
+      - 0.02
+      noise_omega:
+      - 0.0
+      - 0.02
+      latency_prob: 0.25
     agent:
       algo: ka-ddpg
       hidden:
@@ -219,18 +395,45 @@
       - 128
       actor_lr: 0.0003
       critic_lr: 0.001
+      lr_final: 1.0
       batch_size: 512
       replay_capacity: 1000000
       noise_std: 0.1
       tau: 0.01
       gamma: 0.999
       updates_per_step: 16
+      n_step: 1
       learning_starts: 2048
       guide_norm: norm
+      core: ddpg
+      critics: 0
+      critic_layernorm: false
+      critic_privileged: false
+      obs_norm: false
+      fine_inputs: 0.0
+      reward_scale: 1.0
+      q_bound: false
+      actor_preact_penalty: 0.0
+      smooth_temporal: 0.0
+      smooth_spatial: 0.0
+      smooth_sigma: 0.05
+      noise_std_max: 0.0
+      target_noise: 0.1
+      target_noise_clip: 0.25
+      policy_delay: 2
+      bootstrap_truncation: true
+      expert_q_filter: false
+      policy_average_steps: 0
     schedule:
       kind: linear
       decay_steps: 300000
       stages: 4
+      trigger: clock
+      p_max: 0.9
+      p_min: 0.0
+      p_step: 0.1
+      handover_ratio: 1.1
+      takeback_ratio: 1.5
     curriculum:
       kind: none
       horizon_steps: 300000
@@ -240,6 +443,12 @@
       gv_sigma_end: 0.5
       gv_stages: 0
       bd_std: 0.05
+      trigger: clock
+      level_step: 0.1
+      advance_ratio: 1.1
+    probe:
+      envs: 0
+      window: 8
     train:
       num_envs: 256
       episodes: 5000
@@ -250,14 +459,22 @@
       keep_checkpoints: 2
       checkpoint_replay: false
       evaluate: true
+      eval_commands: 50
 - name: kamma
   seeds:
   - 20
   - 21
   - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
   config:
     name: kamma
-    description: KAMMA 4D, no curriculum, 1M replay
+    description: KAMMA 4D, no curriculum, 1M replay (thesis hyperparameters)
     robot:
       mass: 25.0
       track_width: 0.5
@@ -275,6 +492,7 @@
       control_hz: 10
       episode_steps: 100
       wheel_geom: sphere
+      friction_cone: elliptic
       solver_iterations: 4
       ls_iterations: 8
       arena_half_size: 50.0
@@ -295,6 +513,34 @@
       expert_komega: 0.665
       obs_noise_v: 0.0
       obs_noise_omega: 0.0
+      obs_torques: false
+      obs_error_integral: false
+      error_integral_band: 0.2
+      error_integral_limit: 0.5
+    randomization:
+      enabled: false
+      mass_scale:
+      - 0.8
+      - 1.2
+      friction_scale:
+      - 0.7
+      - 1.1
+      damping_scale:
+      - 0.5
+      - 1.5
+      inertia_scale:
+      - 0.8
+      - 1.2
+      torque_gain:
+      - 0.9
+      - 1.1
+      noise_v:
+      - 0.0
+      - 0.02
+      noise_omega:
+      - 0.0
+      - 0.02
+      latency_prob: 0.25
     agent:
       algo: kamma
       hidden:
@@ -303,18 +549,45 @@
       - 128
       actor_lr: 0.0003
       critic_lr: 0.001
+      lr_final: 1.0
       batch_size: 512
       replay_capacity: 1000000
       noise_std: 0.1
       tau: 0.01
       gamma: 0.999
       updates_per_step: 16
+      n_step: 1
       learning_starts: 2048
       guide_norm: norm
+      core: ddpg
+      critics: 0
+      critic_layernorm: false
+      critic_privileged: false
+      obs_norm: false
+      fine_inputs: 0.0
+      reward_scale: 1.0
+      q_bound: false
+      actor_preact_penalty: 0.0
+      smooth_temporal: 0.0
+      smooth_spatial: 0.0
+      smooth_sigma: 0.05
+      noise_std_max: 0.0
+      target_noise: 0.1
+      target_noise_clip: 0.25
+      policy_delay: 2
+      bootstrap_truncation: true
+      expert_q_filter: false
+      policy_average_steps: 0
     schedule:
       kind: linear
       decay_steps: 300000
       stages: 4
+      trigger: clock
+      p_max: 0.9
+      p_min: 0.0
+      p_step: 0.1
+      handover_ratio: 1.1
+      takeback_ratio: 1.5
     curriculum:
       kind: none
       horizon_steps: 300000
@@ -324,6 +597,12 @@
       gv_sigma_end: 0.5
       gv_stages: 0
       bd_std: 0.05
+      trigger: clock
+      level_step: 0.1
+      advance_ratio: 1.1
+    probe:
+      envs: 0
+      window: 8
     train:
       num_envs: 256
       episodes: 5000
@@ -334,14 +613,22 @@
       keep_checkpoints: 2
       checkpoint_replay: false
       evaluate: true
+      eval_commands: 50
 - name: kamma-il
   seeds:
   - 20
   - 21
   - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
   config:
     name: kamma-il
-    description: KAMMA-IL 4D, no curriculum, 1M replay
+    description: KAMMA-IL 4D, no curriculum, 1M replay (thesis hyperparameters)
     robot:
       mass: 25.0
       track_width: 0.5
@@ -359,6 +646,7 @@
       control_hz: 10
       episode_steps: 100
       wheel_geom: sphere
+      friction_cone: elliptic
       solver_iterations: 4
       ls_iterations: 8
       arena_half_size: 50.0
@@ -379,6 +667,34 @@
       expert_komega: 0.665
       obs_noise_v: 0.0
       obs_noise_omega: 0.0
+      obs_torques: false
+      obs_error_integral: false
+      error_integral_band: 0.2
+      error_integral_limit: 0.5
+    randomization:
+      enabled: false
+      mass_scale:
+      - 0.8
+      - 1.2
+      friction_scale:
+      - 0.7
+      - 1.1
+      damping_scale:
+      - 0.5
+      - 1.5
+      inertia_scale:
+      - 0.8
+      - 1.2
+      torque_gain:
+      - 0.9
+      - 1.1
+      noise_v:
+      - 0.0
+      - 0.02
+      noise_omega:
+      - 0.0
+      - 0.02
+      latency_prob: 0.25
     agent:
       algo: kamma-il
       hidden:
@@ -387,18 +703,45 @@
       - 128
       actor_lr: 0.0003
       critic_lr: 0.001
+      lr_final: 1.0
       batch_size: 512
       replay_capacity: 1000000
       noise_std: 0.1
       tau: 0.01
       gamma: 0.999
       updates_per_step: 16
+      n_step: 1
       learning_starts: 2048
       guide_norm: norm
+      core: ddpg
+      critics: 0
+      critic_layernorm: false
+      critic_privileged: false
+      obs_norm: false
+      fine_inputs: 0.0
+      reward_scale: 1.0
+      q_bound: false
+      actor_preact_penalty: 0.0
+      smooth_temporal: 0.0
+      smooth_spatial: 0.0
+      smooth_sigma: 0.05
+      noise_std_max: 0.0
+      target_noise: 0.1
+      target_noise_clip: 0.25
+      policy_delay: 2
+      bootstrap_truncation: true
+      expert_q_filter: false
+      policy_average_steps: 0
     schedule:
       kind: linear
       decay_steps: 300000
       stages: 4
+      trigger: clock
+      p_max: 0.9
+      p_min: 0.0
+      p_step: 0.1
+      handover_ratio: 1.1
+      takeback_ratio: 1.5
     curriculum:
       kind: none
       horizon_steps: 300000
@@ -408,6 +751,12 @@
       gv_sigma_end: 0.5
       gv_stages: 0
       bd_std: 0.05
+      trigger: clock
+      level_step: 0.1
+      advance_ratio: 1.1
+    probe:
+      envs: 0
+      window: 8
     train:
       num_envs: 256
       episodes: 5000
@@ -418,14 +767,22 @@
       keep_checkpoints: 2
       checkpoint_replay: false
       evaluate: true
+      eval_commands: 50
 - name: kamma-gv
   seeds:
   - 20
   - 21
   - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
   config:
     name: kamma-gv
-    description: KAMMA 4D, GV curriculum, replay 1000000
+    description: KAMMA 4D, GV curriculum, replay 1000000 (thesis hyperparameters)
     robot:
       mass: 25.0
       track_width: 0.5
@@ -443,6 +800,7 @@
       control_hz: 10
       episode_steps: 100
       wheel_geom: sphere
+      friction_cone: elliptic
       solver_iterations: 4
       ls_iterations: 8
       arena_half_size: 50.0
@@ -463,6 +821,34 @@
       expert_komega: 0.665
       obs_noise_v: 0.0
       obs_noise_omega: 0.0
+      obs_torques: false
+      obs_error_integral: false
+      error_integral_band: 0.2
+      error_integral_limit: 0.5
+    randomization:
+      enabled: false
+      mass_scale:
+      - 0.8
+      - 1.2
+      friction_scale:
+      - 0.7
+      - 1.1
+      damping_scale:
+      - 0.5
+      - 1.5
+      inertia_scale:
+      - 0.8
+      - 1.2
+      torque_gain:
+      - 0.9
+      - 1.1
+      noise_v:
+      - 0.0
+      - 0.02
+      noise_omega:
+      - 0.0
+      - 0.02
+      latency_prob: 0.25
     agent:
       algo: kamma
       hidden:
@@ -471,18 +857,45 @@
       - 128
       actor_lr: 0.0003
       critic_lr: 0.001
+      lr_final: 1.0
       batch_size: 512
       replay_capacity: 1000000
       noise_std: 0.1
       tau: 0.01
       gamma: 0.999
       updates_per_step: 16
+      n_step: 1
       learning_starts: 2048
       guide_norm: norm
+      core: ddpg
+      critics: 0
+      critic_layernorm: false
+      critic_privileged: false
+      obs_norm: false
+      fine_inputs: 0.0
+      reward_scale: 1.0
+      q_bound: false
+      actor_preact_penalty: 0.0
+      smooth_temporal: 0.0
+      smooth_spatial: 0.0
+      smooth_sigma: 0.05
+      noise_std_max: 0.0
+      target_noise: 0.1
+      target_noise_clip: 0.25
+      policy_delay: 2
+      bootstrap_truncation: true
+      expert_q_filter: false
+      policy_average_steps: 0
     schedule:
       kind: linear
       decay_steps: 300000
       stages: 4
+      trigger: clock
+      p_max: 0.9
+      p_min: 0.0
+      p_step: 0.1
+      handover_ratio: 1.1
+      takeback_ratio: 1.5
     curriculum:
       kind: gv
       horizon_steps: 300000
@@ -492,6 +905,12 @@
       gv_sigma_end: 0.5
       gv_stages: 0
       bd_std: 0.05
+      trigger: clock
+      level_step: 0.1
+      advance_ratio: 1.1
+    probe:
+      envs: 0
+      window: 8
     train:
       num_envs: 256
       episodes: 5000
@@ -502,14 +921,22 @@
       keep_checkpoints: 2
       checkpoint_replay: false
       evaluate: true
+      eval_commands: 50
 - name: kamma-bd
   seeds:
   - 20
   - 21
   - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
   config:
     name: kamma-bd
-    description: KAMMA 4D, BD curriculum, replay 1000000
+    description: KAMMA 4D, BD curriculum, replay 1000000 (thesis hyperparameters)
     robot:
       mass: 25.0
       track_width: 0.5
@@ -527,6 +954,7 @@
       control_hz: 10
       episode_steps: 100
       wheel_geom: sphere
+      friction_cone: elliptic
       solver_iterations: 4
       ls_iterations: 8
       arena_half_size: 50.0
@@ -547,6 +975,34 @@
       expert_komega: 0.665
       obs_noise_v: 0.0
       obs_noise_omega: 0.0
+      obs_torques: false
+      obs_error_integral: false
+      error_integral_band: 0.2
+      error_integral_limit: 0.5
+    randomization:
+      enabled: false
+      mass_scale:
+      - 0.8
+      - 1.2
+      friction_scale:
+      - 0.7
+      - 1.1
+      damping_scale:
+      - 0.5
+      - 1.5
+      inertia_scale:
+      - 0.8
+      - 1.2
+      torque_gain:
+      - 0.9
+      - 1.1
+      noise_v:
+      - 0.0
+      - 0.02
+      noise_omega:
+      - 0.0
+      - 0.02
+      latency_prob: 0.25
     agent:
       algo: kamma
       hidden:
@@ -555,18 +1011,45 @@
       - 128
       actor_lr: 0.0003
       critic_lr: 0.001
+      lr_final: 1.0
       batch_size: 512
       replay_capacity: 1000000
       noise_std: 0.1
       tau: 0.01
       gamma: 0.999
       updates_per_step: 16
+      n_step: 1
       learning_starts: 2048
       guide_norm: norm
+      core: ddpg
+      critics: 0
+      critic_layernorm: false
+      critic_privileged: false
+      obs_norm: false
+      fine_inputs: 0.0
+      reward_scale: 1.0
+      q_bound: false
+      actor_preact_penalty: 0.0
+      smooth_temporal: 0.0
+      smooth_spatial: 0.0
+      smooth_sigma: 0.05
+      noise_std_max: 0.0
+      target_noise: 0.1
+      target_noise_clip: 0.25
+      policy_delay: 2
+      bootstrap_truncation: true
+      expert_q_filter: false
+      policy_average_steps: 0
     schedule:
       kind: linear
       decay_steps: 300000
       stages: 4
+      trigger: clock
+      p_max: 0.9
+      p_min: 0.0
+      p_step: 0.1
+      handover_ratio: 1.1
+      takeback_ratio: 1.5
     curriculum:
       kind: bd
       horizon_steps: 300000
@@ -576,6 +1059,12 @@
       gv_sigma_end: 0.5
       gv_stages: 0
       bd_std: 0.05
+      trigger: clock
+      level_step: 0.1
+      advance_ratio: 1.1
+    probe:
+      envs: 0
+      window: 8
     train:
       num_envs: 256
       episodes: 5000
@@ -586,14 +1075,22 @@
       keep_checkpoints: 2
       checkpoint_replay: false
       evaluate: true
+      eval_commands: 50
 - name: kamma-gv-fifo
   seeds:
   - 20
   - 21
   - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
   config:
     name: kamma-gv-fifo
-    description: KAMMA 4D, GV curriculum, replay 10000
+    description: KAMMA 4D, GV curriculum, replay 10000 (thesis hyperparameters)
     robot:
       mass: 25.0
       track_width: 0.5
@@ -611,6 +1108,7 @@
       control_hz: 10
       episode_steps: 100
       wheel_geom: sphere
+      friction_cone: elliptic
       solver_iterations: 4
       ls_iterations: 8
       arena_half_size: 50.0
@@ -631,6 +1129,34 @@
       expert_komega: 0.665
       obs_noise_v: 0.0
       obs_noise_omega: 0.0
+      obs_torques: false
+      obs_error_integral: false
+      error_integral_band: 0.2
+      error_integral_limit: 0.5
+    randomization:
+      enabled: false
+      mass_scale:
+      - 0.8
+      - 1.2
+      friction_scale:
+      - 0.7
+      - 1.1
+      damping_scale:
+      - 0.5
+      - 1.5
+      inertia_scale:
+      - 0.8
+      - 1.2
+      torque_gain:
+      - 0.9
+      - 1.1
+      noise_v:
+      - 0.0
+      - 0.02
+      noise_omega:
+      - 0.0
+      - 0.02
+      latency_prob: 0.25
     agent:
       algo: kamma
       hidden:
@@ -639,18 +1165,45 @@
       - 128
       actor_lr: 0.0003
       critic_lr: 0.001
+      lr_final: 1.0
       batch_size: 512
       replay_capacity: 10000
       noise_std: 0.1
       tau: 0.01
       gamma: 0.999
       updates_per_step: 16
+      n_step: 1
       learning_starts: 2048
       guide_norm: norm
+      core: ddpg
+      critics: 0
+      critic_layernorm: false
+      critic_privileged: false
+      obs_norm: false
+      fine_inputs: 0.0
+      reward_scale: 1.0
+      q_bound: false
+      actor_preact_penalty: 0.0
+      smooth_temporal: 0.0
+      smooth_spatial: 0.0
+      smooth_sigma: 0.05
+      noise_std_max: 0.0
+      target_noise: 0.1
+      target_noise_clip: 0.25
+      policy_delay: 2
+      bootstrap_truncation: true
+      expert_q_filter: false
+      policy_average_steps: 0
     schedule:
       kind: linear
       decay_steps: 300000
       stages: 4
+      trigger: clock
+      p_max: 0.9
+      p_min: 0.0
+      p_step: 0.1
+      handover_ratio: 1.1
+      takeback_ratio: 1.5
     curriculum:
       kind: gv
       horizon_steps: 300000
@@ -660,6 +1213,12 @@
       gv_sigma_end: 0.5
       gv_stages: 0
       bd_std: 0.05
+      trigger: clock
+      level_step: 0.1
+      advance_ratio: 1.1
+    probe:
+      envs: 0
+      window: 8
     train:
       num_envs: 256
       episodes: 5000
@@ -670,14 +1229,22 @@
       keep_checkpoints: 2
       checkpoint_replay: false
       evaluate: true
+      eval_commands: 50
 - name: kamma-bd-fifo
   seeds:
   - 20
   - 21
   - 22
+  - 23
+  - 24
+  - 25
+  - 26
+  - 27
+  - 28
+  - 29
   config:
     name: kamma-bd-fifo
-    description: KAMMA 4D, BD curriculum, replay 10000
+    description: KAMMA 4D, BD curriculum, replay 10000 (thesis hyperparameters)
     robot:
       mass: 25.0
       track_width: 0.5
@@ -695,6 +1262,7 @@
       control_hz: 10
       episode_steps: 100
       wheel_geom: sphere
+      friction_cone: elliptic
       solver_iterations: 4
       ls_iterations: 8
       arena_half_size: 50.0
@@ -715,6 +1283,34 @@
       expert_komega: 0.665
       obs_noise_v: 0.0
       obs_noise_omega: 0.0
+      obs_torques: false
+      obs_error_integral: false
+      error_integral_band: 0.2
+      error_integral_limit: 0.5
+    randomization:
+      enabled: false
+      mass_scale:
+      - 0.8
+      - 1.2
+      friction_scale:
+      - 0.7
+      - 1.1
+      damping_scale:
+      - 0.5
+      - 1.5
+      inertia_scale:
+      - 0.8
+      - 1.2
+      torque_gain:
+      - 0.9
+      - 1.1
+      noise_v:
+      - 0.0
+      - 0.02
+      noise_omega:
+      - 0.0
+      - 0.02
+      latency_prob: 0.25
     agent:
       algo: kamma
       hidden:
@@ -723,18 +1319,45 @@
       - 128
       actor_lr: 0.0003
       critic_lr: 0.001
+      lr_final: 1.0
       batch_size: 512
       replay_capacity: 10000
       noise_std: 0.1
       tau: 0.01
       gamma: 0.999
       updates_per_step: 16
+      n_step: 1
       learning_starts: 2048
       guide_norm: norm
+      core: ddpg
+      critics: 0
+      critic_layernorm: false
+      critic_privileged: false
+      obs_norm: false
+      fine_inputs: 0.0
+      reward_scale: 1.0
+      q_bound: false
+      actor_preact_penalty: 0.0
+      smooth_temporal: 0.0
+      smooth_spatial: 0.0
+      smooth_sigma: 0.05
+      noise_std_max: 0.0
+      target_noise: 0.1
+      target_noise_clip: 0.25
+      policy_delay: 2
+      bootstrap_truncation: true
+      expert_q_filter: false
+      policy_average_steps: 0
     schedule:
       kind: linear
       decay_steps: 300000
       stages: 4
+      trigger: clock
+      p_max: 0.9
+      p_min: 0.0
+      p_step: 0.1
+      handover_ratio: 1.1
+      takeback_ratio: 1.5
     curriculum:
       kind: bd
       horizon_steps: 300000
@@ -744,6 +1367,12 @@
       gv_sigma_end: 0.5
       gv_stages: 0
       bd_std: 0.05
+      trigger: clock
+      level_step: 0.1
+      advance_ratio: 1.1
+    probe:
+      envs: 0
+      window: 8
     train:
       num_envs: 256
       episodes: 5000
@@ -754,3 +1383,4 @@
       keep_checkpoints: 2
       checkpoint_replay: false
       evaluate: true
+      eval_commands: 50
