@@ -163,6 +163,23 @@ def restore_policy(run: RunDir, pack: Pack) -> Any:
     return params
 
 
+def policy_iterations(run: RunDir, metrics: list[dict[str, np.ndarray]],
+                      chunk_iterations: int) -> int:
+    """Training iterations behind a checkpoint-free run's policy: summary.json's count, or, where
+    the run ended before writing it (a cut-off device call), its last logged chunk's."""
+    if run.summary.is_file():
+        summary = read_json(run.summary)
+        if not isinstance(summary, dict) or "iterations" not in summary:
+            raise UserError(f"{run.summary} is unreadable or lacks 'iterations' and {run.checkpoints}"
+                            f" holds no checkpoint to count them from; restore the file from a copy")
+        return int(summary["iterations"])
+    chunks = [m["chunk"] for m in metrics if m.get("chunk") is not None and m["chunk"].size]
+    if not chunks:
+        raise UserError(f"{run.root} has a policy but neither summary.json nor a logged chunk in "
+                        f"{run.metrics} to count its training iterations from")
+    return int(max(c.max() for c in chunks)) * chunk_iterations
+
+
 def load_run(run_dir: str | Path) -> LoadedRun:
     """Rebuild a run's pack and restore its latest checkpoint, or, where the checkpoints were
     pruned from a finished run (results directories keep only policy/), its final policies."""
@@ -171,15 +188,11 @@ def load_run(run_dir: str | Path) -> LoadedRun:
     metrics = history(run.metrics, len(pack.labels))
     step = checkpointing.latest_step(run.checkpoints)
     if step is None:
-        if not (run.summary.is_file() and run.policy.is_dir()):
+        if not run.policy.is_dir():
             raise UserError(f"{run.checkpoints} holds no complete checkpoint yet; let the run "
                             f"write one (python train.py --resume {run.root})")
-        summary = read_json(run.summary)
-        if not isinstance(summary, dict) or "iterations" not in summary:
-            raise UserError(f"{run.summary} is unreadable or lacks 'iterations' and {run.checkpoints}"
-                            f" holds no checkpoint to count them from; restore the file from a copy")
         params, last = restore_policy(run, pack), None  # the online actors went with the state
-        iterations = int(summary["iterations"])
+        iterations = policy_iterations(run, metrics, pack.cfg.chunk_iterations)
     else:
         mngr = checkpointing.manager(run.checkpoints, pack.cfg.train.keep_checkpoints)
         state = checkpointing.restore(mngr, step, pack.trainer.init(pack.specs))

@@ -403,6 +403,22 @@ def test_a_pruned_run_with_a_damaged_summary_is_a_one_line_error(tiny_mixed_run,
         load_run(run)
 
 
+def test_a_pruned_run_without_a_summary_counts_its_iterations_from_the_metrics(tiny_mixed_run,
+                                                                               tmp_path):
+    """A device call cut off after the policies were written leaves no summary.json: the last
+    logged chunk counts the iterations (8 episodes x 10 steps over 4 envs = 20, one chunk)."""
+    from kamma_jax.errors import UserError
+    from kamma_jax.packs import load_run
+
+    run = tmp_path / "run"
+    shutil.copytree(tiny_mixed_run, run, ignore=shutil.ignore_patterns("checkpoints", "summary.json"))
+    assert load_run(run).iterations == 20
+    header = (run / "metrics.csv").read_text().splitlines()[0]
+    (run / "metrics.csv").write_text(header + "\n")
+    with pytest.raises(UserError, match=r"neither summary\.json nor a logged chunk"):
+        load_run(run)
+
+
 def test_a_stop_swallowed_by_an_ignoring_callback_stops_at_the_next_phase():
     """The handler raises wherever the main thread is; inside JAX's garbage-collection hook
     (during compilation) that exception is printed and dropped. The next phase change stops."""
