@@ -2,7 +2,8 @@
 # One GPU-machine call of the session's sweep (run from the repo root there, `.whl` carried:
 # ../shared/device-wheels.sh): installs the wheels once, starts benchmarks/device/job.sh once as
 # a background job that outlives the call (setsid), waits up to $1 s, and puts what is finished
-# into $OUT (res.tgz without checkpoints; the grids' policies). $2: job.sh's steps, in order.
+# into $OUT (res.tgz without checkpoints; the finished steps' policies, in pieces). $2: job.sh's
+# steps, in order.
 # res.tgz is refreshed every minute of the wait, so a call cut off by the device-time limit
 # still returns the logs and metrics written so far.
 # Call it again within the machine's idle release (30 s) to go on waiting; the job survives
@@ -25,5 +26,18 @@ done
 cat /tmp/res/queue.log; tail -n 5 /tmp/res/*.log
 for m in /tmp/res/*/runs/*/metrics.csv; do [ -f "$m" ] && echo "$m: last chunk $(tail -n 1 "$m" | cut -d, -f1) (one row per chunk and agent)"; done; nvidia-smi --query-gpu=memory.used,utilization.gpu --format=csv
 snap; cd /tmp/res
-ls */runs/*/policy.json > /dev/null 2>&1 && tar czf - */runs/*/policy */runs/*/policy.json | split -b 15m - $OUT/policy.tgz.
+# Policies: each finished step's packed once into 14 MiB pieces under /tmp/res/pol; every call
+# returns the next pieces not yet returned, as many as fit beside res.tgz in what a call brings
+# back (8 files, 64 MiB). Join a step's pieces in name order: cat STEP.tgz.* | tar xzf -
+mkdir -p pol
+for d in */runs; do st=${d%/runs}
+  [ -f pol/$st.packed ] || ! grep -q "end $st rc=0" queue.log || ! ls $st/runs/*/policy.json > /dev/null 2>&1 \
+    || { tar czf - $st/runs/*/policy $st/runs/*/policy.json | split -b 14m - pol/$st.tgz. && touch pol/$st.packed; }
+done
+room=$(( 64 * 1048576 - $(stat -c %s $OUT/res.tgz) - 1048576 )); files=1
+for f in pol/*.tgz.*; do
+  [ -f "$f" ] && [ ! -f "pol/sent/${f#pol/}" ] && [ $files -lt 8 ] && [ $(stat -c %s "$f") -le $room ] || continue
+  cp "$f" $OUT/ && mkdir -p pol/sent && touch "pol/sent/${f#pol/}"; room=$(( room - $(stat -c %s "$f") )); files=$(( files + 1 ))
+done
+echo "policy pieces not yet returned: $(ls pol/*.tgz.* 2>/dev/null | while read f; do [ -f "pol/sent/${f#pol/}" ] || echo "${f#pol/}"; done | tr '\n' ' ')"
 ls -la $OUT
