@@ -1,4 +1,5 @@
-"""Seed statistics and claim verdicts on hand-made numbers, and on the 3-seed thesis results."""
+"""Seed statistics and claim verdicts on hand-made numbers, and on the 3-seed thesis results
+(results/thesis/results.json of 2026-12-13, kept in tests/data since its 10-seed re-run)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from kamma_jax import grid, stats
 from kamma_jax.grid import tables_md
 
 ROOT = Path(__file__).resolve().parent.parent
-THESIS = ROOT / "results" / "thesis" / "results.json"
+THESIS = ROOT / "tests" / "data" / "thesis_3seeds_results.json"
 REPS = 300
 
 
@@ -113,7 +114,7 @@ def thesis() -> dict:
     return json.loads(THESIS.read_text())
 
 
-# Per-seed mean ramp tracking errors in results/thesis/results.json (seeds 20, 21, 22) against
+# Per-seed mean ramp tracking errors in that file (seeds 20, 21, 22) against
 # 1.5 x the Controller's 0.3665 = 0.550 m/s:
 #   ka-ddpg-1d 0.525 0.346 0.803 -> 1;  ka-ddpg-2d 0.715 1.500 0.803 -> 3;
 #   ka-ddpg-4d 0.482 0.714 0.714 -> 2;  kamma 0.357 0.714 0.803 -> 2;  kamma-il 0.714 0.349 0.366 -> 1;
