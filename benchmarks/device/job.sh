@@ -17,7 +17,8 @@
 # drdefault: the DR presets as they are now (fine inputs, CAPS, privileged critic), KAMMA-GV and
 # KAMMA 4D, 5 seeds each, and KAMMA-GV with the error integrals (configs/grids/dr-default.yaml;
 # 15 agents in two programs, ~11 min); drintegral: only its integral variant (5 agents, one
-# program; the other two ran on 2026-12-21, results/gpu-dr-default); newton: the raw
+# program; the other two ran on 2026-12-21, results/gpu-dr-default); dr25: KAMMA-GV DR with and
+# without the integrals on seeds 25-29 (two programs of 5, ~11 min: 10 seeds for the preset's choice); newton: the raw
 # rollout at Newton 4/8 against 1/4 with the elliptic cone (envs/PHYSICS.md: equal speeds to 2e-6
 # m/s without sliding), 256, 4,096 and 23,040 envs (the thesis grid's 90 agents x 256; ~2 min);
 # throughput, cone: the trainer at 64 vs 16 updates and the friction cones' cost; diagnosis:
@@ -63,6 +64,7 @@ for s in $(cat $S/steps); do
     dr4d2x) grid dr4d2x dr --variants kamma-dr --episodes 10000 ;;
     drdefault) grid drdefault dr-default ;;
     drintegral) grid drintegral dr-default --variants kamma-gv-dr-integral ;;
+    dr25) grid dr25 dr-default --variants kamma-gv-dr kamma-gv-dr-integral --first-seed 25 ;;
     newton) step newton python3 -m benchmarks.env_throughput --envs 256 4096 23040 --steps 10 --repeats 3 \
       --variants sphere:4:8 sphere:1:4 --json $S/env_newton.json ;;
     throughput) step throughput python3 -m benchmarks.trainer_throughput --envs 256 --updates 64 16 \
