@@ -34,10 +34,12 @@ for d in */runs; do st=${d%/runs}
   [ -f pol/$st.packed ] || ! grep -q "end $st rc=0" queue.log || ! ls $st/runs/*/policy.json > /dev/null 2>&1 \
     || { tar czf - $st/runs/*/policy $st/runs/*/policy.json | split -b 14m - pol/$st.tgz. && touch pol/$st.packed; }
 done
-room=$(( 64 * 1048576 - $(stat -c %s $OUT/res.tgz) - 1048576 )); files=1
+room=$(( 64 * 1048576 - $(stat -c %s $OUT/res.tgz) - 1048576 )); files=1; left=
 for f in pol/*.tgz.*; do
-  [ -f "$f" ] && [ ! -f "pol/sent/${f#pol/}" ] && [ $files -lt 8 ] && [ $(stat -c %s "$f") -le $room ] || continue
-  cp "$f" $OUT/ && mkdir -p pol/sent && touch "pol/sent/${f#pol/}"; room=$(( room - $(stat -c %s "$f") )); files=$(( files + 1 ))
+  [ -f "$f" ] && [ ! -f "pol/sent/${f#pol/}" ] || continue
+  if [ $files -lt 8 ] && [ $(stat -c %s "$f") -le $room ]; then
+    cp "$f" $OUT/ && mkdir -p pol/sent && touch "pol/sent/${f#pol/}"; room=$(( room - $(stat -c %s "$f") )); files=$(( files + 1 ))
+  else left="$left ${f#pol/}"; fi
 done
-echo "policy pieces not yet returned: $(ls pol/*.tgz.* 2>/dev/null | while read f; do [ -f "pol/sent/${f#pol/}" ] || echo "${f#pol/}"; done | tr '\n' ' ')"
+echo "policy pieces not yet returned:${left:- none}"
 ls -la $OUT
