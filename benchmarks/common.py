@@ -13,7 +13,8 @@ from pathlib import Path
 import jax
 
 SMOKE_CONFIG = ["agent.hidden=[16, 16]", "agent.batch_size=32", "agent.replay_capacity=4000",
-                "agent.learning_starts=64", "agent.updates_per_step=1", "robot.episode_steps=20"]
+                "agent.learning_starts=64", "agent.updates_per_step=1", "robot.episode_steps=20",
+                "robot.physics_hz=200"]
 """Overrides of our config for a CPU smoke run of a benchmark (tiny, learns nothing)."""
 
 

@@ -22,17 +22,28 @@ atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", _CACHE)
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "-1")
+# LLVM at -O0: CPU compiles 10-17 % quicker for slower code, which the tiny runs do not feel
+# (tests/test_env.py 191 s against 213 s, tests/test_trainer.py 579 s against 693 s, 2026-12-22).
+os.environ["XLA_FLAGS"] = " ".join(
+    filter(None, (os.environ.get("XLA_FLAGS"), "--xla_backend_optimization_level=0")))
 
 import jax  # noqa: E402  (after the cache settings, which JAX reads at import)
 import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
+PATIENCE_S = 1800
+"""Hang guard for a subprocess or a wait in a test, not a speed check: CI's 2-core machine ran
+the suite 2.1x slower than the development machine (4592 s against 2188 s, 2026-12-21), and
+two waits of 120 and 240 s ran out there."""
 sys.path.insert(0, str(ROOT))
 
 from kamma_jax import config as C  # noqa: E402
 from kamma_jax.envs import Randomization, RobotParams, SkidSteerEnv, TaskParams  # noqa: E402
 
 TINY = {
+    # 200 Hz physics (20 substeps, not 60): a third of the CPU step, and the Controller's ramp
+    # errors equal the 600 Hz ones to 1e-4 m/s (measured 2026-12-22); these runs test mechanics.
+    "robot": {"physics_hz": 200},
     # Normalised observations alone: with the fine inputs (the default), which scale the yaw
     # rate's float noise by 10, runs whose sums are ordered differently (two devices, two
     # processes) drifted past the placement tests' tolerances (mean action difference 0.008
@@ -96,7 +107,7 @@ def tiny_mixed_run(tmp_path_factory) -> Path:
     from kamma_jax import runner
     from kamma_jax.rundir import Variant
 
-    cfg = C.from_dict({**TINY, "robot": {"episode_steps": 10}})
+    cfg = C.from_dict({**TINY, "robot": {**TINY["robot"], "episode_steps": 10}})
     variants = [Variant(f"d{d}", dataclasses.replace(
         cfg, task=dataclasses.replace(cfg.task, action_dim=d),
         agent=dataclasses.replace(cfg.agent, policy_average_steps=avg)), (0,))
@@ -113,7 +124,7 @@ def tiny_fine_run(tmp_path_factory) -> Path:
     from kamma_jax import runner
     from kamma_jax.rundir import Variant
 
-    cfg = C.from_dict({**TINY, "robot": {"episode_steps": 10},
+    cfg = C.from_dict({**TINY, "robot": {**TINY["robot"], "episode_steps": 10},
                        "agent": {**TINY["agent"], "fine_inputs": 10.0}})
     out = tmp_path_factory.mktemp("fine") / "run"
     runner.train([Variant("fine", cfg, (0,))], out, progress=False)
@@ -133,6 +144,6 @@ def tiny_grid(tmp_path_factory) -> Path:
         if not (out / "results.json").is_file():
             res = subprocess.run([sys.executable, "-m", "kamma_jax.grid", "tiny", "--out", str(out),
                                   "--no-progress"], cwd=ROOT, capture_output=True, text=True,
-                                 timeout=600)
+                                 timeout=PATIENCE_S)
             assert res.returncode == 0, res.stderr
     return out

@@ -246,7 +246,8 @@ def test_the_adaptive_grid_loads_into_one_program():
 # One program: a clock KAMMA agent, a triggered one (schedule and GV curriculum, thresholds so
 # loose that every decision hands over a step) and a clock KAMMA-Q agent. 10-step episodes and
 # two probe pairs (starts 0 and -5) with window 1: 9 probe episodes, so 9 decisions, in 50 steps.
-CFG = C.from_dict({**TINY, "robot": {"episode_steps": 10}, "probe": {"envs": 2, "window": 1}})
+CFG = C.from_dict({**TINY, "robot": {**TINY["robot"], "episode_steps": 10},
+                   "probe": {"envs": 2, "window": 1}})
 TRIGGERED = C.override(CFG, [
     "schedule.trigger=performance", "schedule.p_max=0.75", "schedule.p_step=0.25",
     "schedule.handover_ratio=1000", "schedule.takeback_ratio=1000", "curriculum.kind=gv",

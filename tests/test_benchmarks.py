@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -23,10 +22,9 @@ from benchmarks.time_to_quality import (
     summarize,
     time_to_threshold,
 )
+from tests.conftest import PATIENCE_S
 
 ROOT = Path(__file__).resolve().parent.parent
-FAST_XLA = {"XLA_FLAGS": "--xla_backend_optimization_level=0"}
-"""Quicker CPU compiles for the smoke runs (slower code; they time nothing)."""
 
 
 def test_time_to_threshold_interpolates_the_first_crossing():
@@ -91,7 +89,7 @@ def test_compile_spans_merge_nested_and_clip_to_the_window():
 
 def _run(module: str, *args: str) -> str:
     res = subprocess.run([sys.executable, "-m", module, *args], cwd=ROOT, capture_output=True,
-                         text=True, timeout=1500, env={**os.environ, **FAST_XLA})
+                         text=True, timeout=PATIENCE_S)
     assert res.returncode == 0, res.stderr[-3000:]
     return res.stdout
 

@@ -18,7 +18,7 @@ import train
 from kamma_jax import config as C
 from kamma_jax import evaluate, grid, rollout
 from kamma_jax.errors import only_main_thread_output, run_command
-from tests.conftest import TINY
+from tests.conftest import PATIENCE_S, TINY
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -103,7 +103,7 @@ def test_evaluate_user_errors(argv, message, tmp_path, capsys):
 
 def test_evaluate_process_prints_one_line_and_no_warp_notice(not_a_run):
     out = subprocess.run([sys.executable, "-m", "kamma_jax.evaluate", str(not_a_run)], cwd=ROOT,
-                         capture_output=True, text=True, timeout=120)
+                         capture_output=True, text=True, timeout=PATIENCE_S)
     assert out.returncode == 2 and out.stdout == ""
     assert out.stderr == (f"error: {not_a_run} is not a run directory (it has no variants.yaml); "
                           "pass the folder train.py wrote, e.g. runs/kamma-gv\n")

@@ -10,6 +10,7 @@ import pytest
 
 import train
 from kamma_jax import config as C
+from tests.conftest import PATIENCE_S
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -81,13 +82,13 @@ def test_cli_resolution_and_overrides():
 
 def test_cli_rejects_bad_values_before_compiling():
     out = subprocess.run([sys.executable, "train.py", "--num-envs", "0"], cwd=ROOT,
-                         capture_output=True, text=True, timeout=120)
+                         capture_output=True, text=True, timeout=PATIENCE_S)
     assert out.returncode == 2 and "train.num_envs must be a positive number" in out.stderr
     out = subprocess.run([sys.executable, "train.py", "--algo", "sac"], cwd=ROOT,
-                         capture_output=True, text=True, timeout=120)
+                         capture_output=True, text=True, timeout=PATIENCE_S)
     assert out.returncode == 2 and "invalid choice: 'sac'" in out.stderr
     out = subprocess.run([sys.executable, "train.py", "--help"], cwd=ROOT, capture_output=True,
-                         text=True, timeout=120)
+                         text=True, timeout=PATIENCE_S)
     assert out.returncode == 0 and "[agent.replay_capacity]" in out.stdout
 
 

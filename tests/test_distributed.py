@@ -16,7 +16,7 @@ import pytest
 import yaml
 
 from kamma_jax.trainer import AgentSpec, stack_specs
-from tests.conftest import TINY
+from tests.conftest import PATIENCE_S, TINY
 from tests.test_reliability import assert_same_policy, metrics, wait_for_checkpoint
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -41,7 +41,7 @@ def two_process_run(tmp_path_factory) -> Path:
     evaluates across processes)."""
     tmp = tmp_path_factory.mktemp("dist")
     out = subprocess.run(launch("--config", str(config(tmp, "run")), "--run-dir", str(tmp / "run")),
-                         cwd=ROOT, capture_output=True, text=True, timeout=900)
+                         cwd=ROOT, capture_output=True, text=True, timeout=PATIENCE_S)
     assert out.returncode == 0, out.stderr
     done = [line for line in out.stdout.splitlines() if line.startswith("done: ")]
     assert len(done) == 1 and done[0].startswith(f"done: {tmp / 'run'} — ")  # by process 0
@@ -81,13 +81,13 @@ def test_sigterm_stops_both_processes_and_resume_continues_exactly(two_process_r
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wait_for_checkpoint(run_dir, proc)
     proc.send_signal(signal.SIGTERM)  # to the launcher, which forwards it to both processes
-    _, err = proc.communicate(timeout=300)
+    _, err = proc.communicate(timeout=PATIENCE_S)
     assert proc.returncode == 130, err
     assert (f"checkpoint written. Resume with: python train.py --resume {run_dir} (with 2 "
             "processes)") in err
     assert not (run_dir / "policy").exists()
     out = subprocess.run(launch("--resume", str(run_dir)), cwd=ROOT, capture_output=True,
-                         text=True, timeout=600)
+                         text=True, timeout=PATIENCE_S)
     assert out.returncode == 0, out.stderr
     # The same two processes, the same programs: the stopped and resumed run ends bit-identical.
     assert_same_policy(run_dir, two_process_run)
@@ -97,7 +97,7 @@ def test_sigterm_stops_both_processes_and_resume_continues_exactly(two_process_r
 def test_agents_that_do_not_split_over_the_processes_are_refused(tmp_path):
     out = subprocess.run(launch("--config", str(config(tmp_path, "three", num_seeds=3)),
                                 "--run-dir", str(tmp_path / "run")),
-                         cwd=ROOT, capture_output=True, text=True, timeout=300)
+                         cwd=ROOT, capture_output=True, text=True, timeout=PATIENCE_S)
     assert out.returncode == 2
     assert ("error: 3 agents do not split evenly over the 2 devices of 2 processes; train a "
             "multiple of 2 agents (e.g. --seeds) or start fewer processes\n") in out.stderr
@@ -125,7 +125,7 @@ def test_the_tiny_grid_as_two_processes_gives_the_one_process_results(tiny_grid,
     out = tmp_path / "grid"
     res = subprocess.run([sys.executable, "-m", "kamma_jax.launch", "--processes", "2", "--",
                           "-m", "kamma_jax.grid", "tiny", "--out", str(out), "--no-progress"],
-                         cwd=ROOT, capture_output=True, text=True, timeout=900)
+                         cwd=ROOT, capture_output=True, text=True, timeout=PATIENCE_S)
     assert res.returncode == 0, res.stderr[-3000:]
     one = json.loads((tiny_grid / "results.json").read_text())
     two = json.loads((out / "results.json").read_text())

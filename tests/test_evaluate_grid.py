@@ -14,6 +14,7 @@ from kamma_jax import config as C
 from kamma_jax.envs import Episode
 from kamma_jax.evaluate import _nan_summary, convergence, episode_metrics, evaluate_run, reference_rows
 from kamma_jax.packs import make_env, nominal_env
+from tests.conftest import PATIENCE_S
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -144,7 +145,7 @@ def test_notebook_executes(tiny_grid):
     os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT),
                                                             os.environ.get("PYTHONPATH")]))
     try:
-        NotebookClient(nb, timeout=600, kernel_name="python3",
+        NotebookClient(nb, timeout=PATIENCE_S, kernel_name="python3",
                        resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()
     finally:
         os.environ.pop("KAMMA_RESULTS")

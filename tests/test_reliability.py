@@ -18,7 +18,7 @@ import orbax.checkpoint as ocp
 import pytest
 import yaml
 
-from tests.conftest import TINY
+from tests.conftest import PATIENCE_S, TINY
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -35,7 +35,7 @@ def train_cmd(*args: str) -> list[str]:
     return [sys.executable, "train.py", "--no-progress", *args]
 
 
-def run(*args: str, timeout: int = 300) -> subprocess.CompletedProcess:
+def run(*args: str, timeout: int = PATIENCE_S) -> subprocess.CompletedProcess:
     return subprocess.run(train_cmd(*args), cwd=ROOT, capture_output=True, text=True,
                           timeout=timeout)
 
@@ -45,7 +45,7 @@ def policy(run_dir: Path):
 
 
 def wait_for_checkpoint(run_dir: Path, proc: subprocess.Popen, step: int = 1) -> None:
-    deadline = time.time() + 240
+    deadline = time.time() + PATIENCE_S
     while not (run_dir / "checkpoints" / str(step)).is_dir():
         assert proc.poll() is None, proc.stderr.read() if proc.stderr else "exited early"
         assert time.time() < deadline, "no checkpoint appeared"
@@ -84,7 +84,7 @@ def test_sigterm_then_resume_equals_uninterrupted(cfg_file, reference, tmp_path)
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wait_for_checkpoint(run_dir, proc)
     proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
+    _, err = proc.communicate(timeout=PATIENCE_S)
     assert proc.returncode == 130, err
     assert "Resume with: python train.py --resume" in err
     assert not (run_dir / "policy").exists()  # it really stopped early
@@ -232,12 +232,12 @@ def test_sigterm_while_compiling_then_resume_equals_uninterrupted(short_cfg, sho
         proc = subprocess.Popen(train_cmd("--config", str(short_cfg), "--run-dir", str(run_dir)),
                                 cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err, text=True,
                                 env=env)
-        deadline = time.time() + 120
+        deadline = time.time() + PATIENCE_S
         while "compiling" not in err_path.read_text():
             assert proc.poll() is None and time.time() < deadline, err_path.read_text()
             time.sleep(0.05)
         proc.send_signal(signal.SIGTERM)
-        proc.wait(timeout=120)
+        proc.wait(timeout=PATIENCE_S)
     assert proc.returncode == 130
     assert err_path.read_text().splitlines()[-1] == (
         "stopped (SIGTERM) while compiling; the run continues from the start (no chunk was "

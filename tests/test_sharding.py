@@ -14,7 +14,7 @@ import orbax.checkpoint as ocp
 import yaml
 
 from kamma_jax.trainer import AgentSpec, stack_specs
-from tests.conftest import TINY
+from tests.conftest import PATIENCE_S, TINY
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -23,10 +23,11 @@ def test_two_devices_give_the_single_device_result(tmp_path, tiny_trainer, tiny_
     cfg = tmp_path / "tiny.yaml"
     cfg.write_text(yaml.safe_dump({**TINY, "name": "tiny",
                                    "train": {**TINY["train"], "num_seeds": 2, "episodes": 2}}))
-    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+    env = {**os.environ,
+           "XLA_FLAGS": os.environ["XLA_FLAGS"] + " --xla_force_host_platform_device_count=2"}
     out = subprocess.run([sys.executable, "train.py", "--no-progress", "--config", str(cfg),
                           "--run-dir", str(tmp_path / "run")], cwd=ROOT, env=env,
-                         capture_output=True, text=True, timeout=300)
+                         capture_output=True, text=True, timeout=PATIENCE_S)
     assert out.returncode == 0, out.stderr
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["devices"] == 2 and summary["sharded_over_devices"] is True

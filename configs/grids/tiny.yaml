@@ -11,6 +11,8 @@ set:
   - agent.updates_per_step=1
   - agent.replay_capacity=4000
   - train.num_envs=4
+  # 200 Hz physics: a third of the CPU step; the Controller's ramp errors equal 600 Hz's to 1e-4 m/s
+  - robot.physics_hz=200
   - train.episodes=8
   - train.chunk_iterations=50
   - train.checkpoint_every=1000000
