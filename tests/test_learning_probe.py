@@ -29,7 +29,7 @@ import pytest
 
 from kamma_jax import config as C
 from kamma_jax.envs.probe import ProbeEnv
-from kamma_jax.trainer import AgentSpec, Trainer, stack_specs
+from kamma_jax.trainer import AgentSpec, Trainer, TrainState, stack_specs
 
 PROBE = {
     "agent": {"hidden": [64, 64], "batch_size": 128, "replay_capacity": 20_000,
@@ -75,6 +75,18 @@ def mean_torques(env: ProbeEnv, trainer: Trainer, policies, specs) -> np.ndarray
     return np.asarray(jax.vmap(one)(policies, specs))
 
 
+def train(trainer: Trainer, specs: AgentSpec) -> TrainState:
+    """ITERATIONS of training from init, the chunk compiled at XLA's default LLVM level (3):
+    tests/conftest.py compiles the suite at -O0, under which these iterations took 711 s of the
+    suite's time against 196 s (2026-12-22)."""
+    state = trainer.init(specs)
+    chunk = trainer.run_chunk.lower(state, specs, CHUNK).compile(
+        compiler_options={"xla_backend_optimization_level": 3})
+    for _ in range(ITERATIONS // CHUNK):
+        state, _ = chunk(state, specs)
+    return state
+
+
 @pytest.fixture(scope="module")
 def learned() -> tuple[np.ndarray, np.ndarray]:
     """Grid torques (agents, grid) of the AGENTS and the flipped agent before and after training."""
@@ -83,11 +95,8 @@ def learned() -> tuple[np.ndarray, np.ndarray]:
     flipped = spec("ddpg", SPEC_CORE)
     flipped = flipped.replace(core=flipped.core.replace(reward_scale=-flipped.core.reward_scale))
     specs = stack_specs([spec(a, core) for a, core in AGENTS] + [flipped])
-    state = trainer.init(specs)
-    before = mean_torques(env, trainer, state.agent.policy_params, specs)
-    for _ in range(ITERATIONS // CHUNK):
-        state, _ = trainer.run_chunk(state, specs, CHUNK)
-    return before, mean_torques(env, trainer, state.agent.policy_params, specs)
+    before = mean_torques(env, trainer, trainer.init(specs).agent.policy_params, specs)
+    return before, mean_torques(env, trainer, train(trainer, specs).agent.policy_params, specs)
 
 
 def worst_error(torques: np.ndarray) -> np.ndarray:
@@ -143,10 +152,7 @@ def learned_n_step() -> np.ndarray:
     cfg = C.from_dict({**PROBE, "agent": {**PROBE["agent"], "algo": "kamma", "n_step": 3}})
     trainer = Trainer(env, cfg)
     specs = stack_specs([AgentSpec.from_config(cfg, s) for s in (20, 21, 22)])
-    state = trainer.init(specs)
-    for _ in range(ITERATIONS // CHUNK):
-        state, _ = trainer.run_chunk(state, specs, CHUNK)
-    return mean_torques(env, trainer, state.agent.policy_params, specs)
+    return mean_torques(env, trainer, train(trainer, specs).agent.policy_params, specs)
 
 
 def test_kamma_with_n_step_returns_learns_the_deadbeat_torque(learned_n_step):
