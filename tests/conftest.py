@@ -23,7 +23,8 @@ os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", _CACHE)
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "-1")
 # LLVM at -O0: CPU compiles 10-17 % quicker for slower code, which the tiny runs do not feel
-# (tests/test_env.py 191 s against 213 s, tests/test_trainer.py 579 s against 693 s, 2026-12-22).
+# (tests/test_env.py 191 s against 213 s, tests/test_trainer.py 579 s against 693 s, 2026-12-22);
+# tests/test_learning_probe.py, which trains 2000 iterations, compiles its chunk at level 3.
 os.environ["XLA_FLAGS"] = " ".join(
     filter(None, (os.environ.get("XLA_FLAGS"), "--xla_backend_optimization_level=0")))
 

@@ -75,11 +75,10 @@ def mean_torques(env: ProbeEnv, trainer: Trainer, policies, specs) -> np.ndarray
     return np.asarray(jax.vmap(one)(policies, specs))
 
 
-def train(trainer: Trainer, specs: AgentSpec) -> TrainState:
-    """ITERATIONS of training from init, the chunk compiled at XLA's default LLVM level (3):
+def train(trainer: Trainer, state: TrainState, specs: AgentSpec) -> TrainState:
+    """ITERATIONS of training from `state`, the chunk compiled at XLA's default LLVM level (3):
     tests/conftest.py compiles the suite at -O0, under which these iterations took 711 s of the
     suite's time against 196 s (2026-12-22)."""
-    state = trainer.init(specs)
     chunk = trainer.run_chunk.lower(state, specs, CHUNK).compile(
         compiler_options={"xla_backend_optimization_level": 3})
     for _ in range(ITERATIONS // CHUNK):
@@ -95,8 +94,10 @@ def learned() -> tuple[np.ndarray, np.ndarray]:
     flipped = spec("ddpg", SPEC_CORE)
     flipped = flipped.replace(core=flipped.core.replace(reward_scale=-flipped.core.reward_scale))
     specs = stack_specs([spec(a, core) for a, core in AGENTS] + [flipped])
-    before = mean_torques(env, trainer, trainer.init(specs).agent.policy_params, specs)
-    return before, mean_torques(env, trainer, train(trainer, specs).agent.policy_params, specs)
+    state = trainer.init(specs)
+    before = mean_torques(env, trainer, state.agent.policy_params, specs)
+    return before, mean_torques(env, trainer, train(trainer, state, specs).agent.policy_params,
+                                specs)
 
 
 def worst_error(torques: np.ndarray) -> np.ndarray:
@@ -152,7 +153,8 @@ def learned_n_step() -> np.ndarray:
     cfg = C.from_dict({**PROBE, "agent": {**PROBE["agent"], "algo": "kamma", "n_step": 3}})
     trainer = Trainer(env, cfg)
     specs = stack_specs([AgentSpec.from_config(cfg, s) for s in (20, 21, 22)])
-    return mean_torques(env, trainer, train(trainer, specs).agent.policy_params, specs)
+    state = train(trainer, trainer.init(specs), specs)
+    return mean_torques(env, trainer, state.agent.policy_params, specs)
 
 
 def test_kamma_with_n_step_returns_learns_the_deadbeat_torque(learned_n_step):

@@ -35,9 +35,9 @@ def train_cmd(*args: str) -> list[str]:
     return [sys.executable, "train.py", "--no-progress", *args]
 
 
-def run(*args: str, timeout: int = PATIENCE_S) -> subprocess.CompletedProcess:
+def run(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run(train_cmd(*args), cwd=ROOT, capture_output=True, text=True,
-                          timeout=timeout)
+                          timeout=PATIENCE_S)
 
 
 def policy(run_dir: Path):
