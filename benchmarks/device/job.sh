@@ -18,7 +18,10 @@
 # KAMMA 4D, 5 seeds each, and KAMMA-GV with the error integrals (configs/grids/dr-default.yaml;
 # 15 agents in two programs, ~11 min); drintegral: only its integral variant (5 agents, one
 # program; the other two ran on 2026-12-21, results/gpu-dr-default); dr25: KAMMA-GV DR with and
-# without the integrals on seeds 25-29 (two programs of 5, ~11 min: 10 seeds for the preset's choice); newton: the raw
+# without the integrals on seeds 25-29 (two programs of 5, ~11 min: 10 seeds for the preset's choice);
+# drwide: the integral variant trained on 0.5-2.5 m/s commands with twice the episodes (seeds
+# 20-24, ~10 min: does the full size keep the rest of the suite while the wide ramp's low commands
+# are trained? At small size it did not, results/small-cpu-dr-integral-wide-commands); newton: the raw
 # rollout at Newton 4/8 against 1/4 with the elliptic cone (envs/PHYSICS.md: equal speeds to 2e-6
 # m/s without sliding), 256, 4,096 and 23,040 envs (the thesis grid's 90 agents x 256; ~2 min);
 # throughput, cone: the trainer at 64 vs 16 updates and the friction cones' cost; diagnosis:
@@ -65,6 +68,9 @@ for s in $(cat $S/steps); do
     drdefault) grid drdefault dr-default ;;
     drintegral) grid drintegral dr-default --variants kamma-gv-dr-integral ;;
     dr25) grid dr25 dr-default --variants kamma-gv-dr kamma-gv-dr-integral --first-seed 25 ;;
+    drwide) grid drwide dr-default --variants kamma-gv-dr-integral --episodes 10000 \
+      --set curriculum.v_low=0.5 --set curriculum.v_high=2.5 --set task.v_cmd_low=0.5 \
+      --set task.v_cmd_high=2.5 --set curriculum.gv_sigma_end=1.0 ;;
     newton) step newton python3 -m benchmarks.env_throughput --envs 256 4096 23040 --steps 10 --repeats 3 \
       --variants sphere:4:8 sphere:1:4 --json $S/env_newton.json ;;
     throughput) step throughput python3 -m benchmarks.trainer_throughput --envs 256 --updates 64 16 \
