@@ -4,7 +4,9 @@
 # grids at 10 seeds (90 agents each; issue 10's final tables, issue 11's grid timing); gv, 4d:
 # the project default's KAMMA-GV and KAMMA 4D at 10 seeds (tuned grid); tuned7: the tuned grid's
 # other seven variants (70 agents in two programs, 40 and 30: a cut-off call keeps the first whole; its
-# KAMMA 4D and KAMMA-GV rows are results/gpu-project-default's); gvcos, 4dcos: KAMMA-GV
+# KAMMA 4D and KAMMA-GV rows are results/gpu-project-default's); tuned7a-d: the same seven in
+# four grids of two, two, two and one variants (20 agents, ~9 min on an H200: one fits what a
+# session's device time has left after its refused starts); gvcos, 4dcos: KAMMA-GV
 # and KAMMA 4D with cosine-annealed learning rates (configs/grids/anneal.yaml; seeds of gv and
 # 4d); anneal: 4d, 4dcos and gvcos as one program (30 agents: the GPU is far from saturated by
 # 10); 4dgvcos: 4d and gvcos as one program (20 agents); smooth: KAMMA 4D with and without the
@@ -53,6 +55,10 @@ for s in $(cat $S/steps); do
     tuned) grid tuned tuned ;;
     tuned7) grid tuned7 tuned --variants ka-ddpg-1d ka-ddpg-2d ka-ddpg-4d kamma-il kamma-bd \
       kamma-gv-fifo kamma-bd-fifo --max-agents 40 ;;
+    tuned7a) grid tuned7a tuned --variants ka-ddpg-1d ka-ddpg-2d ;;
+    tuned7b) grid tuned7b tuned --variants ka-ddpg-4d kamma-il ;;
+    tuned7c) grid tuned7c tuned --variants kamma-bd kamma-gv-fifo ;;
+    tuned7d) grid tuned7d tuned --variants kamma-bd-fifo ;;
     gv) grid gv tuned --variants kamma-gv ;;
     4d) grid 4d tuned --variants kamma ;;
     gvcos) grid gvcos anneal --variants kamma-gv-lrcos ;;
