@@ -1,0 +1,115 @@
+"""Merging a grid run in parts: the 3-seed thesis results (tests/data) split into two part
+folders, one with a variant under another name, merged back as the thesis grid; and each check
+that refuses a part that is not the grid's (another config, code before a field, another
+evaluation, a variant twice or missing)."""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import pytest
+
+from kamma_jax import config as C
+from kamma_jax import merge
+from kamma_jax.errors import UserError
+from kamma_jax.grid import load_grid, tables_md
+
+ROOT = Path(__file__).resolve().parent.parent
+THESIS = ROOT / "tests" / "data" / "thesis_3seeds_results.json"
+FIRST = ("ka-ddpg-1d", "ka-ddpg-2d", "ka-ddpg-4d")
+
+
+@pytest.fixture(scope="module")
+def grid():
+    return load_grid("thesis")
+
+
+@pytest.fixture
+def parts(tmp_path, grid):
+    """Part a: the three KA-DDPG variants; part b: the six KAMMA ones, KAMMA 4D named 'kamma-x'.
+    Each variant carries the thesis grid's config as today's code writes it."""
+    full = json.loads(THESIS.read_text())
+    for n, row in full["variants"].items():
+        row["config"] = C.to_dict(grid.variants[n])
+    made = {}
+    for part, names in (("a", FIRST), ("b", [n for n in full["variants"] if n not in FIRST])):
+        res = copy.deepcopy(full)
+        res["variants"] = {("kamma-x" if n == "kamma" else n): full["variants"][n] for n in names}
+        (tmp_path / part).mkdir()
+        (tmp_path / part / "results.json").write_text(json.dumps(res))
+        made[part] = tmp_path / part
+    return made
+
+
+def rewrite(path: Path, change) -> None:
+    res = json.loads((path / "results.json").read_text())
+    change(res)
+    (path / "results.json").write_text(json.dumps(res))
+
+
+def run(parts, tmp_path, **kw):
+    return merge.merge("thesis", [parts["a"], parts["b"]], tmp_path / "merged",
+                       {"kamma-x": "kamma"}, **kw)
+
+
+def test_parts_merge_back_into_the_grid(parts, tmp_path, grid):
+    m = run(parts, tmp_path)
+    assert list(m["variants"]) == list(grid.variants) and m["missing"] == []
+    # Run directories stay in the parts, named from the merged folder beside them.
+    run_dir = json.loads(THESIS.read_text())["variants"]["kamma"]["run_dir"]
+    assert m["variants"]["kamma"]["run_dir"] == f"../b/{run_dir}"
+    assert m["variants"]["ka-ddpg-1d"]["run_dir"] == f"../a/{run_dir}"
+    assert [p["variants"] for p in m["parts"]] == [list(FIRST), [
+        "kamma-x", "kamma-il", "kamma-gv", "kamma-bd", "kamma-gv-fifo", "kamma-bd-fifo"]]
+    # KAMMA 4D's seeds 0.357, 0.714 and 0.803 m/s (tests/test_stats.py): mean 0.625, median
+    # 0.714, the 3-seed interval from the smallest seed to the largest.
+    kamma = next(x for x in tables_md(m, m["tables"], reps=300).splitlines()
+                 if x.startswith("| kamma |"))
+    assert "| 0.625 [0.357, 0.803] | 0.714 |" in kamma
+
+
+def test_another_config_is_refused_by_field(parts, tmp_path):
+    rewrite(parts["b"], lambda r: r["variants"]["kamma-il"]["config"]["agent"].update(gamma=0.9))
+    with pytest.raises(UserError, match=r"'kamma-il' is not the grid's 'kamma-il': differs in "
+                                         r"agent\.gamma$"):
+        run(parts, tmp_path)
+
+
+def test_a_field_older_code_lacked_must_be_named(parts, tmp_path):
+    rewrite(parts["a"], lambda r: r["variants"]["ka-ddpg-2d"]["config"]["task"].pop("obs_torques"))
+    with pytest.raises(UserError, match=r"lacks task\.obs_torques \(older code"):
+        run(parts, tmp_path)
+    assert run(parts, tmp_path, allow_absent=("task.obs_torques",))["allowed_absent"] == [
+        "task.obs_torques"]
+    # An absent field counts at its default: one the grid sets otherwise is a difference.
+    rewrite(parts["a"], lambda r: r["variants"]["ka-ddpg-2d"]["config"]["agent"].pop("gamma"))
+    with pytest.raises(UserError, match=r"differs in agent\.gamma$"):
+        run(parts, tmp_path, allow_absent=("task.obs_torques", "agent.gamma"))
+
+
+def test_another_evaluation_is_refused(parts, tmp_path):
+    rewrite(parts["b"], lambda r: r["controller"]["tracking_error"].__setitem__(0, 9.0))
+    with pytest.raises(UserError, match=r"evaluated differently .*\(controller differ\)"):
+        run(parts, tmp_path)
+
+
+def test_missing_twice_and_unknown_names(parts, tmp_path):
+    # Without the rename, part b's 'kamma-x' is no variant of the grid: left out, KAMMA missing.
+    with pytest.raises(UserError, match="the parts lack kamma of grid 'thesis'"):
+        merge.merge("thesis", [parts["b"], parts["a"]], tmp_path / "m", {})
+    partial = merge.merge("thesis", [parts["b"]], tmp_path / "m", {}, partial=True)
+    assert partial["parts"][0]["ignored"] == ["kamma-x"] and partial["missing"] == [
+        *FIRST, "kamma"]
+    assert partial["tables"] == {"5.2": ["kamma-il", "controller"],
+                                 "5.3": ["kamma-gv", "kamma-bd", "kamma-gv-fifo", "kamma-bd-fifo"]}
+    with pytest.raises(UserError, match="'ka-ddpg-1d' is in two parts"):
+        merge.merge("thesis", [parts["a"], parts["a"]], tmp_path / "m", {})
+    with pytest.raises(UserError, match="no part has a variant 'kamma-y'"):
+        merge.merge("thesis", [parts["a"], parts["b"]], tmp_path / "m",
+                    {"kamma-x": "kamma", "kamma-y": "kamma"})
+    with pytest.raises(UserError, match="expected OLD=NEW"):
+        merge.parse_renames(["kamma"])
+    with pytest.raises(UserError, match="holds no results.json"):
+        merge.merge("thesis", [tmp_path], tmp_path / "m", {})
