@@ -113,3 +113,19 @@ def test_missing_twice_and_unknown_names(parts, tmp_path):
         merge.parse_renames(["kamma"])
     with pytest.raises(UserError, match="holds no results.json"):
         merge.merge("thesis", [tmp_path], tmp_path / "m", {})
+
+
+def test_cli_writes_the_merged_grid(parts, tmp_path, monkeypatch, capsys):
+    drawn = []  # the figures read the parts' metrics.csv, which tests/data does not keep
+    monkeypatch.setattr(merge.plots, "grid_figures", lambda res, tables, out: drawn.append(out))
+    out = tmp_path / "merged"
+    merge.main(["thesis", str(parts["a"]), str(parts["b"]), "--out", str(out),
+                "--rename", "kamma-x=kamma", "--reps", "100"])
+    res = json.loads((out / "results.json").read_text())
+    assert res["grid"] == "thesis" and res["variants"]["kamma"]["part"] == str(parts["b"])
+    assert "## Table 5.3" in (out / "tables.md").read_text() and drawn == [out]
+    orderings = (out / "orderings.md").read_text()
+    # 2D against 1D: 3/3 and 1/3 collapsed, as in the unsplit results (tests/test_stats.py).
+    assert "| 3/3, 1/3 |" in next(r for r in orderings.splitlines()
+                                  if r.startswith("| 2D KA-DDPG beats 1D"))
+    assert "still missing" not in capsys.readouterr().out
