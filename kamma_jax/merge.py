@@ -1,8 +1,9 @@
 """Merge grid results trained in several programs or sessions into one grid's results folder.
 
 A grid too large for one session's device time runs as several `python -m kamma_jax.grid
-GRID --variants ...` calls into separate folders; this assembles them into the grid they are
-parts of, after checking that they are: each variant's stored config must equal the grid
+GRID --variants ...` (or `--first-seed`) calls into separate folders; this assembles them into
+the grid they are parts of (a variant in several parts with other seeds gets all of them),
+after checking that they are: each variant's stored config must equal the grid
 file's (names and descriptions aside), and every part must have been evaluated on the same
 ramp against the same Controller. Nothing is retrained or copied: run directories stay where
 they are and results.json points to them.
@@ -25,7 +26,8 @@ import numpy as np
 from kamma_jax import config as C
 from kamma_jax import plots, stats
 from kamma_jax.errors import ArgumentParser, UserError, finish, reading_input, run_command
-from kamma_jax.grid import load_grid, tables_md
+from kamma_jax.evaluate import GRADE_ORDER, METRICS
+from kamma_jax.grid import HANDOVER_KEYS, load_grid, tables_md
 from kamma_jax.rundir import write_text
 
 IGNORED_FIELDS = ("name", "description")
@@ -103,6 +105,29 @@ def same_protocol(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
                                                                        rtol=1e-6, atol=1e-9)]
 
 
+PER_SEED_KEYS = ("seeds", "agents", "seed_run_dirs", *METRICS, "convergence_episode",
+                 "q_mean_range", "q_mean_final", *HANDOVER_KEYS)
+"""A grid variant's lists with one entry per seed (kamma_jax.grid.run_grid), joined in order."""
+
+
+def join_seeds(row: dict[str, Any], more: dict[str, Any], name: str) -> None:
+    """Append `more`'s seeds of variant `name` to `row` (more seeds of the same experiment from
+    another part, e.g. a grid run again with --first-seed); the seeds must not overlap."""
+    if both := sorted(set(row["seeds"]) & set(more["seeds"])):
+        raise UserError(f"variant {name!r} has seeds {both} in two parts ({row['parts'][-1]} and "
+                        f"{more['parts'][0]}); pass one of them")
+    if lacking := [k for k in PER_SEED_KEYS if (k in row) != (k in more)]:
+        raise UserError(f"variant {name!r}: {more['parts'][0]} and {row['parts'][-1]} differ in "
+                        f"which per-seed results they hold ({', '.join(lacking)}): grid code of "
+                        "another time; merge parts written by the same code")
+    for k in PER_SEED_KEYS:
+        if k in row:
+            row[k] = row[k] + more[k]
+    grades = row["stability"]["per_seed"] + more["stability"]["per_seed"]
+    row["stability"] = {"per_seed": grades, "grade": max(grades, key=GRADE_ORDER.index)}
+    row["parts"] = row["parts"] + more["parts"]
+
+
 def merge(grid_spec: str, parts: list[Path], out: Path, renames: dict[str, str],
           partial: bool = False, allow_absent: tuple[str, ...] = ()) -> dict[str, Any]:
     """The merged results of `parts` as the grid `grid_spec`'s (a name in configs/grids/ or a
@@ -131,13 +156,15 @@ def merge(grid_spec: str, parts: list[Path], out: Path, renames: dict[str, str],
             if name not in grid.variants:
                 ignored.append(old)
                 continue
-            if name in merged["variants"]:
-                raise UserError(f"variant {name!r} is in two parts ({path} and "
-                                f"{merged['variants'][name]['part']}); pass one of them")
             if bad := config_mismatch(row["config"], grid.variants[name], set(allow_absent)):
                 raise UserError(f"{path}: variant {old!r} is not the grid's {name!r}: {bad}")
-            merged["variants"][name] = {**row, "run_dir": str(rel / row["run_dir"]),
-                                        "part": str(path)}
+            seeds = row.get("seeds", res["seeds"])  # grids before per-variant seed counts
+            row = {**row, "seeds": seeds, "run_dir": str(rel / row["run_dir"]),
+                   "parts": [str(path)], "seed_run_dirs": [str(rel / row["run_dir"])] * len(seeds)}
+            if name in merged["variants"]:
+                join_seeds(merged["variants"][name], row, name)
+            else:
+                merged["variants"][name] = row
             kept.append(old)
         merged["packs"] += [{**p, "run_dir": str(rel / p["run_dir"]), "part": str(path)}
                             for p in res["packs"] if set(p["variants"]) & set(kept)]
@@ -153,6 +180,7 @@ def merge(grid_spec: str, parts: list[Path], out: Path, renames: dict[str, str],
         raise UserError(f"the parts lack {', '.join(missing)} of grid {grid.name!r}; run them, or "
                         "pass --partial for tables of the variants present")
     merged.update({k: first[1][k] for k in (*PROTOCOL_KEYS, "stability_rule")})
+    merged["seeds"] = sorted({s for r in merged["variants"].values() for s in r["seeds"]})
     present = [n for n in grid.variants if n in merged["variants"]]
     merged["variants"] = {n: merged["variants"][n] for n in present}
     merged["tables"] = load_grid(grid_spec, only=present).tables if missing else grid.tables

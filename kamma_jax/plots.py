@@ -23,10 +23,14 @@ def _learners(names: list[str]) -> list[str]:
 
 
 def _seed_histories(results: dict[str, Any], out: Path, name: str) -> list[dict[str, np.ndarray]]:
-    """The training metrics of each seed of variant `name`, read from its pack's metrics.csv."""
+    """The training metrics of each seed of variant `name`, read from its pack's metrics.csv (a
+    merged grid's seeds may come from several packs: `seed_run_dirs`, kamma_jax.merge)."""
     r = results["variants"][name]
-    hist = history(out / r["run_dir"] / "metrics.csv", max(r["agents"]) + 1)
-    return [hist[j] for j in r["agents"]]
+    dirs = r.get("seed_run_dirs", [r["run_dir"]] * len(r["agents"]))
+    hist = {d: history(out / d / "metrics.csv",
+                       max(j for dj, j in zip(dirs, r["agents"], strict=True) if dj == d) + 1)
+            for d in dict.fromkeys(dirs)}
+    return [hist[d][j] for d, j in zip(dirs, r["agents"], strict=True)]
 
 
 def speed_curves(results: dict[str, Any], names: list[str], metric: str, path: Path) -> None:

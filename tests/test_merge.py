@@ -1,7 +1,7 @@
 """Merging a grid run in parts: the 3-seed thesis results (tests/data) split into two part
 folders, one with a variant under another name, merged back as the thesis grid; and each check
 that refuses a part that is not the grid's (another config, code before a field, another
-evaluation, a variant twice or missing)."""
+evaluation, a seed twice, a variant missing); more seeds of a variant from another part."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from kamma_jax import config as C
-from kamma_jax import merge
+from kamma_jax import merge, plots
 from kamma_jax.errors import UserError
 from kamma_jax.grid import load_grid, tables_md
 
@@ -104,7 +104,7 @@ def test_missing_twice_and_unknown_names(parts, tmp_path):
         *FIRST, "kamma"]
     assert partial["tables"] == {"5.2": ["kamma-il", "controller"],
                                  "5.3": ["kamma-gv", "kamma-bd", "kamma-gv-fifo", "kamma-bd-fifo"]}
-    with pytest.raises(UserError, match="'ka-ddpg-1d' is in two parts"):
+    with pytest.raises(UserError, match=r"'ka-ddpg-1d' has seeds \[20, 21, 22\] in two parts"):
         merge.merge("thesis", [parts["a"], parts["a"]], tmp_path / "m", {})
     with pytest.raises(UserError, match="no part has a variant 'kamma-y'"):
         merge.merge("thesis", [parts["a"], parts["b"]], tmp_path / "m",
@@ -122,10 +122,45 @@ def test_cli_writes_the_merged_grid(parts, tmp_path, monkeypatch, capsys):
     merge.main(["thesis", str(parts["a"]), str(parts["b"]), "--out", str(out),
                 "--rename", "kamma-x=kamma", "--reps", "100"])
     res = json.loads((out / "results.json").read_text())
-    assert res["grid"] == "thesis" and res["variants"]["kamma"]["part"] == str(parts["b"])
+    assert res["grid"] == "thesis" and res["variants"]["kamma"]["parts"] == [str(parts["b"])]
     assert "## Table 5.3" in (out / "tables.md").read_text() and drawn == [out]
     orderings = (out / "orderings.md").read_text()
     # 2D against 1D: 3/3 and 1/3 collapsed, as in the unsplit results (tests/test_stats.py).
     assert "| 3/3, 1/3 |" in next(r for r in orderings.splitlines()
                                   if r.startswith("| 2D KA-DDPG beats 1D"))
     assert "still missing" not in capsys.readouterr().out
+
+
+def test_more_seeds_from_another_part_are_joined(parts, tmp_path):
+    later = tmp_path / "c"  # part a run again on seeds 23-25 (--first-seed 23)
+    later.mkdir()
+    res = json.loads((parts["a"] / "results.json").read_text())
+    res["seeds"] = [23, 24, 25]  # 2026-12-13's grid kept one seed list for all variants
+    (later / "results.json").write_text(json.dumps(res))
+    m = merge.merge("thesis", [parts["a"], parts["b"], later], tmp_path / "merged",
+                    {"kamma-x": "kamma"})
+    one = m["variants"]["ka-ddpg-1d"]
+    assert one["seeds"] == [20, 21, 22, 23, 24, 25] and m["seeds"] == list(range(20, 26))
+    assert len(one["tracking_error"]) == 6 and one["parts"] == [str(parts["a"]), str(later)]
+    # ka-ddpg-2d collapsed on all three seeds (tests/test_stats.py): all six now.
+    row = next(x for x in tables_md(m, m["tables"], reps=100).splitlines()
+               if x.startswith("| ka-ddpg-2d |"))
+    assert "| 6/6 |" in row
+    # Each seed's training curve is read from its own part's metrics.csv.
+    agents = one["agents"]
+    for part, q in ((parts["a"], 1.0), (later, 2.0)):
+        csv = part / one["run_dir"].split("/", 2)[2] / "metrics.csv"
+        csv.parent.mkdir(parents=True)
+        csv.write_text("chunk,agent,label,episodes,q_mean\n" + "".join(
+            f"{c},{j},x,{10 * c},{q * (j + 1)}\n" for j in agents[:3] for c in (1, 2)))
+    (tmp_path / "merged").mkdir()  # the command line makes --out before it merges
+    seeds = plots._seed_histories(m, tmp_path / "merged", "ka-ddpg-1d")
+    assert [h["q_mean"][0] for h in seeds] == [1.0 * (j + 1) for j in agents[:3]] + [
+        2.0 * (j + 1) for j in agents[:3]]
+    # Parts written by grid code that kept other per-seed lists do not join.
+    res["variants"]["ka-ddpg-1d"].pop("convergence_episode")
+    (later / "results.json").write_text(json.dumps(res))
+    with pytest.raises(UserError, match=r"differ in which per-seed results they hold "
+                                        r"\(convergence_episode\)"):
+        merge.merge("thesis", [parts["a"], parts["b"], later], tmp_path / "merged",
+                    {"kamma-x": "kamma"})
