@@ -36,6 +36,11 @@ IGNORED_FIELDS = ("name", "description")
 PROTOCOL_KEYS = ("commands", "full_torque_bound", "controller")
 """results.json entries every part must share: the evaluation ramp and the Controller on it."""
 
+PROTOCOL_RTOL = 1e-3
+"""How far one Controller evaluation may differ from another's and be the same: batched physics
+rounds differently between programs and cards (up to 2e-4 relative in smoothness, 2e-5 in
+tracking error over 70 stored runs), while any change of model or ramp moves them by percent."""
+
 
 def resolved(cfg: C.ExperimentConfig) -> C.ExperimentConfig:
     """`cfg` with `agent.critics` 0 ("what the core needs") replaced by the count it means."""
@@ -95,14 +100,17 @@ def read_part(path: Path) -> dict[str, Any]:
 
 
 def same_protocol(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
-    """The PROTOCOL_KEYS in which two parts' evaluations differ."""
-    def flat(r: dict[str, Any], k: str) -> np.ndarray:
-        v = r[k]
-        return np.asarray([v[m] for m in sorted(v)] if isinstance(v, dict) else v, dtype=float)
+    """What differs between two parts' evaluations: the ramp's commands (exactly), the
+    full-torque bound and each Controller metric both hold (to PROTOCOL_RTOL)."""
+    def close(x: Any, y: Any, rtol: float) -> bool:
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        return x.shape == y.shape and bool(np.allclose(x, y, rtol=rtol, atol=1e-9))
 
-    return [k for k in PROTOCOL_KEYS
-            if flat(a, k).shape != flat(b, k).shape or not np.allclose(flat(a, k), flat(b, k),
-                                                                       rtol=1e-6, atol=1e-9)]
+    bad = [] if close(a["commands"], b["commands"], 0.0) else ["commands"]
+    bad += [] if close(a["full_torque_bound"], b["full_torque_bound"], PROTOCOL_RTOL) else [
+        "full_torque_bound"]
+    return bad + [f"controller {m}" for m in sorted(set(a["controller"]) & set(b["controller"]))
+                  if not close(a["controller"][m], b["controller"][m], PROTOCOL_RTOL)]
 
 
 PER_SEED_KEYS = ("seeds", "agents", "seed_run_dirs", *METRICS, "convergence_episode",
@@ -146,8 +154,9 @@ def merge(grid_spec: str, parts: list[Path], out: Path, renames: dict[str, str],
         if first is None:
             first = (path, res)
         elif bad := same_protocol(first[1], res):
-            raise UserError(f"{path} was evaluated differently from {first[0]} ({', '.join(bad)} "
-                            "differ): parts of one grid must share the ramp and the Controller")
+            raise UserError(f"{path} was evaluated differently from {first[0]} (other "
+                            f"{', '.join(bad)}): parts of one grid must share the ramp and the "
+                            "Controller")
         kept, ignored = [], []
         for old, row in res["variants"].items():
             name = renames.get(old, old)

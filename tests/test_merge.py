@@ -89,9 +89,21 @@ def test_a_field_older_code_lacked_must_be_named(parts, tmp_path):
         run(parts, tmp_path, allow_absent=("task.obs_torques", "agent.gamma"))
 
 
+def scale_controller(res: dict, factor: float) -> None:
+    res["controller"]["tracking_error"] = [factor * x for x in res["controller"]["tracking_error"]]
+
+
 def test_another_evaluation_is_refused(parts, tmp_path):
-    rewrite(parts["b"], lambda r: r["controller"]["tracking_error"].__setitem__(0, 9.0))
-    with pytest.raises(UserError, match=r"evaluated differently .*\(controller differ\)"):
+    # Another program's rounding of the batched physics (1e-5 relative) is the same evaluation;
+    # a Controller 1 % off, or another ramp, is not.
+    rewrite(parts["b"], lambda r: scale_controller(r, 1 + 1e-5))
+    assert run(parts, tmp_path)["missing"] == []
+    rewrite(parts["b"], lambda r: scale_controller(r, 1.01))
+    with pytest.raises(UserError, match=r"evaluated differently .*\(other controller "
+                                        r"tracking_error\)"):
+        run(parts, tmp_path)
+    rewrite(parts["a"], lambda r: r["commands"].__setitem__(0, r["commands"][0] + 1e-6))
+    with pytest.raises(UserError, match=r"\(other commands, controller tracking_error\)"):
         run(parts, tmp_path)
 
 
