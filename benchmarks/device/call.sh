@@ -7,7 +7,7 @@
 # res.tgz is refreshed every minute of the wait, so a call cut off by the device-time limit
 # still returns the logs and metrics written so far.
 # Call it again within the machine's idle release (30 s) to go on waiting; the job survives
-# while the machine is held.
+# while the machine is held. Here, after each call: bash benchmarks/device/keep.sh FILES_AT.
 # KAMMA_COMMIT stamps the benchmarks' JSON with the commit (the machine's .git copy is stale):
 #   KAMMA_COMMIT=<this tree's commit, written out here> bash benchmarks/device/call.sh 555 "gv 4d cone dr"
 W=${1:-560}; T0=$(date +%s)
