@@ -174,6 +174,7 @@ def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bo
                                  "train_s": summary["train_s"],
                                  "wall_s": time.perf_counter() - t_pack,
                                  "env_steps_per_s": summary["env_steps_per_s"],
+                                 "reused": summary.get("reused", False),
                                  "run_dir": str(run_dir.relative_to(out))})
         results["commands"] = ev["commands"]
         results["full_torque_bound"] = ev["full_torque_bound"]
@@ -386,7 +387,8 @@ def main(argv: list[str] | None = None) -> int:
     print((Path(args.out) / "tables.md").read_text())
     print(f"grid wall time {res['wall_s']:.1f} s; packs: " + "; ".join(
         f"{'+'.join(p['variants'])}: {p['agents']} agents, compile {p['compile_s']:.1f} s, "
-        f"train {p['train_s']:.1f} s" for p in res["packs"]))
+        f"train {p['train_s']:.1f} s" + (" (trained earlier, reused)" if p.get("reused") else "")
+        for p in res["packs"]))
     return 0
 
 

@@ -87,12 +87,20 @@ def parse_renames(pairs: list[str]) -> dict[str, str]:
     return out
 
 
-def read_part(path: Path) -> dict[str, Any]:
-    """A part's results.json; a clear error if the folder holds none."""
-    f = path / "results.json"
+def part_file(path: Path) -> Path:
+    """A part's results file: `path` itself if it is a file (a grid's results.json kept under
+    another name), else the folder's results.json; its run directories are named from its
+    folder."""
+    f = path if path.is_file() else path / "results.json"
     if not f.is_file():
         raise UserError(f"{path} holds no results.json; pass folders written by "
-                        "`python -m kamma_jax.grid ... --out`")
+                        "`python -m kamma_jax.grid ... --out`, or their results files")
+    return f
+
+
+def read_part(path: Path) -> dict[str, Any]:
+    """A part's results; a clear error if there are none."""
+    f = part_file(path)
     try:
         return json.loads(f.read_text())
     except json.JSONDecodeError as err:
@@ -150,7 +158,7 @@ def merge(grid_spec: str, parts: list[Path], out: Path, renames: dict[str, str],
     used = set()
     for path in parts:
         res = read_part(path)
-        rel = Path(os.path.relpath(path.resolve(), out.resolve()))
+        rel = Path(os.path.relpath(part_file(path).parent.resolve(), out.resolve()))
         if first is None:
             first = (path, res)
         elif bad := same_protocol(first[1], res):
@@ -195,8 +203,16 @@ def merge(grid_spec: str, parts: list[Path], out: Path, renames: dict[str, str],
     merged["tables"] = load_grid(grid_spec, only=present).tables if missing else grid.tables
     merged["missing"] = missing
     merged["allowed_absent"] = sorted(allow_absent)
-    merged["wall_s"] = sum(p["wall_s"] or 0.0 for p in merged["parts"])
+    merged["wall_s"] = sum(pack_seconds(p) for p in merged["packs"])
     return merged
+
+
+def pack_seconds(pack: dict[str, Any]) -> float:
+    """A pack's wall time in its part; a pack its grid command reused from an earlier run (its
+    time there only the reading) counts the compile and training time its summary kept."""
+    if pack.get("reused"):
+        return pack["compile_s"] + pack["train_s"]
+    return pack["wall_s"]
 
 
 def write(merged: dict[str, Any], out: Path, reps: int = stats.REPS) -> None:
@@ -212,7 +228,8 @@ def main(argv: list[str] | None = None) -> int:
                         formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("grid", help="the grid the parts belong to: a name in configs/grids/ or a "
                                  "YAML path")
-    ap.add_argument("parts", nargs="+", type=Path, help="folders holding a part's results.json")
+    ap.add_argument("parts", nargs="+", type=Path, help="folders holding a part's results.json, or "
+                                                     "a part's results file itself")
     ap.add_argument("--out", required=True, type=Path, help="folder of the merged grid")
     ap.add_argument("--rename", nargs="+", default=[], metavar="OLD=NEW",
                     help="a part's variant name and the grid's variant it is")

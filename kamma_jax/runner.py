@@ -131,14 +131,22 @@ def _resumable(run: RunDir, saved: list[Variant], wanted: list[Variant]) -> list
     return out
 
 
+# What a finished run's summary must hold for the grid's tables and the "complete" message.
+FINISHED_SUMMARY_KEYS = ("agents", "chunks", "compile_s", "train_s", "env_steps_per_s")
+
+
 def _finished(run: RunDir, variants: list[Variant]) -> dict[str, Any] | None:
-    """The summary of a run that finished with exactly these variants, else None."""
+    """The summary of a run that finished with exactly these variants (marked reused), else
+    None."""
     summary = read_json(run.summary)
     cfg = variants[0].cfg
     if (summary is None or summary.get("iterations") != cfg.total_iterations
             or not run.policy.is_dir() or (cfg.train.evaluate and not run.eval.is_file())):
         return None
-    return summary
+    if missing := [k for k in FINISHED_SUMMARY_KEYS if k not in summary]:
+        raise UserError(f"{run.summary} lacks {', '.join(map(repr, missing))} (written by hand or "
+                        "by an older version?); add them, or pass --overwrite to train again")
+    return {**summary, "reused": True}
 
 
 def train(variants: list[Variant], run_dir: str | Path, resume: bool = False, overwrite: bool = False,

@@ -127,6 +127,24 @@ def test_missing_twice_and_unknown_names(parts, tmp_path):
         merge.merge("thesis", [tmp_path], tmp_path / "m", {})
 
 
+def test_a_part_given_as_its_results_file(parts, tmp_path):
+    # A grid's results kept under another name beside its runs/ (as results/gpu-dr-default's
+    # integral_results.json): its run directories are still named from its folder.
+    (parts["b"] / "results.json").rename(parts["b"] / "integral_results.json")
+    m = merge.merge("thesis", [parts["a"], parts["b"] / "integral_results.json"],
+                    tmp_path / "merged", {"kamma-x": "kamma"})
+    assert m["variants"]["kamma"]["run_dir"].startswith("../b/runs/pack0-")
+
+
+def test_wall_time_counts_a_reused_pack_by_its_stored_training(parts, tmp_path):
+    # Part a re-run into its finished folder (0.1 s of reading; compile 20 s, train 200 s kept
+    # from its first run) beside part b trained whole in 300 s: 20 + 200 + 300.
+    rewrite(parts["a"], lambda r: r["packs"][0].update(reused=True, wall_s=0.1, compile_s=20.0,
+                                                        train_s=200.0))
+    rewrite(parts["b"], lambda r: r["packs"][0].update(wall_s=300.0))
+    assert run(parts, tmp_path)["wall_s"] == pytest.approx(520.0)
+
+
 def test_cli_writes_the_merged_grid(parts, tmp_path, monkeypatch, capsys):
     drawn = []  # the figures read the parts' metrics.csv, which tests/data does not keep
     monkeypatch.setattr(merge.plots, "grid_figures", lambda res, tables, out: drawn.append(out))
