@@ -4,6 +4,7 @@ beside the Controller's episode on the same command; optionally a video.
     python -m kamma_jax.rollout RUN_DIR --v-cmd 1.5 --out episode.png [--video episode.mp4]
 
 The episode is the evaluation's (`envs.episode_from_rest`: from rest, yaw command 0, no noise).
+A command outside the agent's training range needs --extrapolate.
 The video shows the robot at the poses integrated from the episode's speed and yaw rate (wheel
 slip is not drawn), rendered offscreen by MuJoCo: MUJOCO_GL's backend if set, else EGL, else
 OSMesa; it needs `pip install -e ".[video]"` for the MP4 encoder.
@@ -181,6 +182,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--agent", default="0", help="agent index or label (default 0)")
     ap.add_argument("--out", default="episode.png", help="figure file (default episode.png)")
     ap.add_argument("--video", help="also render the agent's episode to this .mp4")
+    ap.add_argument("--extrapolate", action="store_true",
+                    help="allow a command outside the agent's training range (as the shift "
+                         "suite's 0.5-2.5 m/s ramp does)")
     args = ap.parse_args(argv)
     out, mp4 = Path(args.out), Path(args.video) if args.video else None
     formats = plt.figure().canvas.get_supported_filetypes()
@@ -192,9 +196,10 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"--video {mp4}: the video is written as MP4; name it *.mp4")
     pi = policy_lib.load(args.run_dir, int(args.agent) if args.agent.isdigit() else args.agent)
     task = pi.cfg.task
-    if not task.v_cmd_low <= args.v_cmd <= task.v_cmd_high:
+    if not (args.extrapolate or task.v_cmd_low <= args.v_cmd <= task.v_cmd_high):
         raise UserError(f"--v-cmd {args.v_cmd:g} is outside the commands this agent was trained "
-                        f"on ({task.v_cmd_low:g} to {task.v_cmd_high:g} m/s)")
+                        f"on ({task.v_cmd_low:g} to {task.v_cmd_high:g} m/s); pass --extrapolate "
+                        "to look at it there")
     print(f"simulating {pi.label} and the Controller at {args.v_cmd:g} m/s (compiles first)…",
           file=sys.stderr)
     eps = episodes(pi, args.v_cmd)

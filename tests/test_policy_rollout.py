@@ -91,10 +91,14 @@ def test_policy_load_errors_name_the_agent_and_the_fix(run_dir, tmp_path):
 
 
 def test_rollout_command_writes_the_figure_and_the_video(run_dir, tmp_path, capsys):
+    # 2.2 m/s is above the training commands (1 to 2 m/s): refused unless asked for.
     png, mp4 = tmp_path / "episode.png", tmp_path / "episode.mp4"
-    code = run_command(lambda: rollout.main([str(run_dir), "--v-cmd", "1.5", "--agent",
-                                             "kamma-il/seed20", "--out", str(png),
-                                             "--video", str(mp4)]))
+    args = [str(run_dir), "--v-cmd", "2.2", "--agent", "kamma-il/seed20", "--out", str(png)]
+    assert run_command(lambda: rollout.main(args)) == 2 and not png.exists()
+    assert capsys.readouterr().err.strip() == (
+        "error: --v-cmd 2.2 is outside the commands this agent was trained on (1 to 2 m/s); "
+        "pass --extrapolate to look at it there")
+    code = run_command(lambda: rollout.main([*args, "--extrapolate", "--video", str(mp4)]))
     assert code == 0, capsys.readouterr().err
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
     import imageio.v3 as iio
