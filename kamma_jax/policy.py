@@ -25,7 +25,7 @@ import numpy as np
 from kamma_jax import config as C
 from kamma_jax.envs import SkidSteerEnv, action_to_torques
 from kamma_jax.errors import UserError
-from kamma_jax.packs import build_pack, restore_policy
+from kamma_jax.packs import build_pack, nominal_env, restore_policy
 from kamma_jax.rundir import RunDir, read_variants
 
 
@@ -36,6 +36,8 @@ class Policy:
     label: str
     cfg: C.ExperimentConfig
     env: SkidSteerEnv
+    """The robot it is evaluated on: its run's, with the training randomisation off (as on the
+    SPEC §7 ramp), so a rollout of a DR policy is the evaluation's episode."""
     params: Any
     """This agent's parameters (actor, normaliser and action layout): a pytree."""
     apply: Callable[[Any, jax.Array], jax.Array]
@@ -72,20 +74,20 @@ def load(run_dir: str | Path, agent: int | str = 0) -> Policy:
     run = RunDir(run_dir)
     pack = build_pack(read_variants(run))
     i = _agent_index(pack.labels, agent)
-    return _policy(pack, restore_policy(run, pack), i)
+    return _policy(pack, restore_policy(run, pack), i, nominal_env(pack.cfg))
 
 
 def load_all(run_dir: str | Path) -> list[Policy]:
     """Every agent's saved final policy of a finished run, in agent order (restored once)."""
     run = RunDir(run_dir)
     pack = build_pack(read_variants(run))
-    params = restore_policy(run, pack)
-    return [_policy(pack, params, i) for i in range(len(pack.labels))]
+    params, env = restore_policy(run, pack), nominal_env(pack.cfg)
+    return [_policy(pack, params, i, env) for i in range(len(pack.labels))]
 
 
-def _policy(pack: Any, params: Any, i: int) -> Policy:
-    """Agent i of the stacked `params`, with the variant config and env of its pack."""
+def _policy(pack: Any, params: Any, i: int, env: SkidSteerEnv) -> Policy:
+    """Agent i of the stacked `params`, with its variant's config, on `env`."""
     mine = jax.tree.map(lambda x: x[i], (params, pack.specs))
     variant = next(v for v in pack.variants if pack.labels[i].startswith(f"{v.name}/"))
-    return Policy(pack.labels[i], variant.cfg, pack.env, mine,
+    return Policy(pack.labels[i], variant.cfg, env, mine,
                   lambda p, obs: pack.trainer.deterministic_action(p[0], p[1], obs))

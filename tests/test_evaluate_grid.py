@@ -9,7 +9,6 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from kamma_jax import config as C
 from kamma_jax.envs import Episode
@@ -134,27 +133,6 @@ def test_a_finished_run_without_checkpoints_evaluates_its_saved_policy(tiny_grid
     # The default averages the actor: the trainer also rolled out its last online actor, which
     # a run without its state no longer has.
     assert "last_actor" in written and "last_actor" not in res
-
-
-def test_a_finished_grid_run_again_reuses_its_packs(tiny_grid, tmp_path):
-    """The grid command again into its finished --out trains nothing: each pack is marked reused
-    and keeps the times its first run measured; a summary.json written by hand without 'chunks'
-    is a one-line error naming what it lacks."""
-    from kamma_jax.errors import UserError
-    from kamma_jax.grid import load_grid, run_grid
-
-    out = tmp_path / "again"
-    shutil.copytree(tiny_grid, out)
-    first = json.loads((tiny_grid / "results.json").read_text())["packs"]
-    again = run_grid(load_grid("tiny"), out, progress=False)["packs"]
-    assert [p["reused"] for p in first] == [False] and [p["reused"] for p in again] == [True]
-    assert again[0]["train_s"] == first[0]["train_s"] > 0
-    summary = out / again[0]["run_dir"] / "summary.json"
-    cut = json.loads(summary.read_text())
-    del cut["chunks"]
-    summary.write_text(json.dumps(cut))
-    with pytest.raises(UserError, match=r"summary\.json lacks 'chunks' .*--overwrite"):
-        run_grid(load_grid("tiny"), out, progress=False)
 
 
 def test_notebook_executes(tiny_grid):

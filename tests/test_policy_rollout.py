@@ -108,6 +108,31 @@ def test_rollout_command_writes_the_figure_and_the_video(run_dir, tmp_path, caps
     assert frames.std() > 10  # a lit scene, not a blank frame
 
 
+def test_a_dr_policy_rolls_out_on_the_evaluated_robot(run_dir, tmp_path):
+    """The run's config edited to train under DR (every chassis at twice the mass): its policy's
+    rollout is on the nominal robot the ramp measured, so the Controller's episode at 1.5 m/s
+    tracks exactly as in eval.json (on the heavy robot it would lag: +0.01 m/s,
+    tests/test_evaluate_grid.py)."""
+    import yaml
+
+    run = tmp_path / "dr"
+    shutil.copytree(run_dir, run)
+    variants = yaml.safe_load((run / "variants.yaml").read_text())
+    for v in variants:
+        v["config"]["randomization"].update(
+            enabled=True, mass_scale=[2.0, 2.0], friction_scale=[1, 1], damping_scale=[1, 1],
+            inertia_scale=[1, 1], torque_gain=[1, 1], noise_v=[0, 0], noise_omega=[0, 0],
+            latency_prob=0.0)
+    (run / "variants.yaml").write_text(yaml.safe_dump(variants, sort_keys=False))
+    pi = policy.load(run)
+    assert pi.cfg.randomization.enabled
+    ev = json.loads((run / "eval.json").read_text())
+    speed = rollout.episodes(pi, 1.5)["controller"]["speed"]
+    np.testing.assert_allclose(np.mean(np.abs(1.5 - speed)),
+                               ev["controller"]["tracking_error"][0][ev["commands"].index(1.5)],
+                               rtol=1e-5)
+
+
 def test_rollout_video_without_offscreen_gl_says_so(run_dir, tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("MUJOCO_GL", "nogl")
     png = tmp_path / "episode.png"
@@ -129,6 +154,10 @@ def test_grid_rerun_reuses_finished_runs_and_finishes_an_interrupted_one(tiny_gr
     finished = {p: p.stat().st_mtime_ns for p in run.rglob("*") if p.is_file()}
     assert grid.main(["tiny", "--out", str(out), "--no-progress"]) == 0
     assert {p: p.stat().st_mtime_ns for p in run.rglob("*") if p.is_file()} == finished
+    # The pack is marked reused and keeps the times its first run measured.
+    first, again = (json.loads((d / "results.json").read_text())["packs"] for d in (tiny_grid, out))
+    assert [p["reused"] for p in first] == [False] and [p["reused"] for p in again] == [True]
+    assert again[0]["train_s"] == first[0]["train_s"] > 0
     # As if stopped while writing the policy: the final checkpoint and eval.json are there.
     eval_mtime = (run / "eval.json").stat().st_mtime_ns
     shutil.rmtree(run / "policy")
@@ -143,6 +172,12 @@ def test_grid_rerun_reuses_finished_runs_and_finishes_an_interrupted_one(tiny_gr
     assert code == 2
     assert capsys.readouterr().err == (f"error: resume {run}: train.episodes 4 is shorter than "
                                        "the saved run's 8\n")
+    # A summary.json written by hand without what the grid reads: one line naming it.
+    cut = json.loads((run / "summary.json").read_text())
+    del cut["chunks"]
+    (run / "summary.json").write_text(json.dumps(cut))
+    assert run_command(lambda: grid.main(["tiny", "--out", str(out), "--no-progress"])) == 2
+    assert capsys.readouterr().err.startswith(f"error: {run / 'summary.json'} lacks 'chunks' (")
 
 
 @pytest.mark.parametrize("stored, fine", [("small-cpu-upd32", 0.0), ("small-cpu-upd32-fine10", 10.0)])
