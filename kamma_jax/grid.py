@@ -226,6 +226,35 @@ def learner_rows(results: dict[str, Any],
             yield n, results["variants"][n]
 
 
+COMMAND_GAP = 0.05
+"""m/s: a seed more than this behind the Controller at any one ramp command does not hold that
+command, whatever its ramp mean (a policy that cannot hold low speeds can still average below the
+Controller by beating it at high ones)."""
+
+
+def command_gap_md(results: dict[str, Any], tables: dict[str, list[str]]) -> str:
+    """Per variant, each seed's largest excess over the Controller's tracking error at any one
+    ramp command: the median seed's, the worst seed's with its command, and how many seeds are
+    more than COMMAND_GAP behind somewhere."""
+    ctrl = np.asarray(results["controller"]["tracking_error"], float)
+    commands = np.asarray(results["commands"], float)
+    lines = ["## Every command", "", "Per seed, the largest excess of its tracking error over the "
+             "Controller's at any one ramp command (m/s; negative: better at every command), at "
+             "the median seed and at the worst, with the worst seed's command; 'behind': seeds "
+             f"more than {COMMAND_GAP:g} m/s behind the Controller at some command (a ramp mean "
+             "below the Controller's can hide a command the policy does not hold).", "",
+             "| Method | Largest gap, median seed | Largest gap, worst seed (command) | Behind |",
+             "|---|---|---|---|"]
+    for n, r in learner_rows(results, tables):
+        gap = np.asarray(r["tracking_error"], float) - ctrl
+        worst = np.unravel_index(np.argmax(gap), gap.shape)
+        per_seed = gap.max(axis=1)
+        lines.append(f"| {n} | {np.median(per_seed):+.3f} | {gap[worst]:+.3f} "
+                     f"({commands[worst[1]]:.2f} m/s) | "
+                     f"{int((per_seed > COMMAND_GAP).sum())}/{len(per_seed)} |")
+    return "\n".join(lines + [""])
+
+
 def handover_md(results: dict[str, Any], tables: dict[str, list[str]]) -> str:
     """Per table, how many seeds handed the expert over and reached the full curriculum, and
     at which training episode (median over the seeds that did)."""
@@ -336,6 +365,7 @@ def tables_md(results: dict[str, Any], tables: dict[str, list[str]], reps: int =
             else:
                 lines.append(_row(n, results["variants"][n], bound, ctrl, intervals, reps))
         lines.append("")
+    lines.append(command_gap_md(results, tables))
     if any(HANDOVER_KEYS[0] in r for r in results["variants"].values()):
         lines.append(handover_md(results, tables))
     if any(r.get("q_mean_range") for r in results["variants"].values()):
