@@ -20,7 +20,7 @@ import numpy as np
 from kamma_jax import distributed
 from kamma_jax.envs import STEADY_SECONDS, Episode, episode_from_rest, full_torque_bound
 from kamma_jax.errors import ArgumentParser, finish, run_command
-from kamma_jax.packs import LoadedRun, load_run, nominal_env
+from kamma_jax.packs import LoadedRun, load_run, measured_env
 from kamma_jax.rundir import RunDir, write_json
 from kamma_jax.trainer import agent_map, blocked_vmap
 
@@ -178,7 +178,7 @@ def evaluate_run(run_dir: str | Path, run: LoadedRun | None = None) -> dict[str,
     the in-memory `run` the trainer just finished) and write eval.json there (process 0 of
     several, after gathering every agent)."""
     run = run or load_run(run_dir)
-    env = nominal_env(run.cfg) if run.cfg.randomization.enabled else run.env
+    env = measured_env(run.cfg, run.env)
     trainer, params, specs, history = run.trainer, run.policy_params, run.specs, run.history
     steps, ramp = run.cfg.robot.episode_steps, run_ramp(run.cfg)
     act = lambda p, o: trainer.deterministic_action(p[0], p[1], o)  # noqa: E731

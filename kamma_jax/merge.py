@@ -98,9 +98,8 @@ def part_file(path: Path) -> Path:
     return f
 
 
-def read_part(path: Path) -> dict[str, Any]:
-    """A part's results; a clear error if there are none."""
-    f = part_file(path)
+def read_part(f: Path) -> dict[str, Any]:
+    """A part's results from its file (`part_file`); a clear error if they are not JSON."""
     try:
         return json.loads(f.read_text())
     except json.JSONDecodeError as err:
@@ -157,8 +156,9 @@ def merge(grid_spec: str, parts: list[Path], out: Path, renames: dict[str, str],
     first: tuple[Path, dict[str, Any]] | None = None
     used = set()
     for path in parts:
-        res = read_part(path)
-        rel = Path(os.path.relpath(part_file(path).parent.resolve(), out.resolve()))
+        f = part_file(path)
+        res = read_part(f)
+        rel = Path(os.path.relpath(f.parent.resolve(), out.resolve()))
         if first is None:
             first = (path, res)
         elif bad := same_protocol(first[1], res):

@@ -50,6 +50,12 @@ def nominal_env(cfg: C.ExperimentConfig) -> SkidSteerEnv:
     return make_env(dataclasses.replace(cfg, randomization=C.Randomization()))
 
 
+def measured_env(cfg: C.ExperimentConfig, env: SkidSteerEnv) -> SkidSteerEnv:
+    """The env a run's policies are measured and rolled out on: the trainer's `env`, or the
+    nominal one where training randomised it (built only then)."""
+    return nominal_env(cfg) if cfg.randomization.enabled else env
+
+
 @dataclass
 class Pack:
     """Variants, their agents, and the compiled trainer they share."""

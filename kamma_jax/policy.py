@@ -25,7 +25,7 @@ import numpy as np
 from kamma_jax import config as C
 from kamma_jax.envs import SkidSteerEnv, action_to_torques
 from kamma_jax.errors import UserError
-from kamma_jax.packs import build_pack, nominal_env, restore_policy
+from kamma_jax.packs import build_pack, measured_env, restore_policy
 from kamma_jax.rundir import RunDir, read_variants
 
 
@@ -74,14 +74,14 @@ def load(run_dir: str | Path, agent: int | str = 0) -> Policy:
     run = RunDir(run_dir)
     pack = build_pack(read_variants(run))
     i = _agent_index(pack.labels, agent)
-    return _policy(pack, restore_policy(run, pack), i, nominal_env(pack.cfg))
+    return _policy(pack, restore_policy(run, pack), i, measured_env(pack.cfg, pack.env))
 
 
 def load_all(run_dir: str | Path) -> list[Policy]:
     """Every agent's saved final policy of a finished run, in agent order (restored once)."""
     run = RunDir(run_dir)
     pack = build_pack(read_variants(run))
-    params, env = restore_policy(run, pack), nominal_env(pack.cfg)
+    params, env = restore_policy(run, pack), measured_env(pack.cfg, pack.env)
     return [_policy(pack, params, i, env) for i in range(len(pack.labels))]
 
 

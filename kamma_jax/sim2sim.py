@@ -24,7 +24,6 @@ from kamma_jax import policy as policy_lib
 from kamma_jax.envs import bound, native
 from kamma_jax.errors import finish, run_command
 from kamma_jax.evaluate import ramp_commands
-from kamma_jax.packs import nominal_env
 from kamma_jax.rundir import RunDir, write_json, write_text
 
 CONTROLLER = "controller"
@@ -43,7 +42,7 @@ def run_sim2sim(run_dir: str | Path, n_commands: int) -> dict[str, Any]:
     commands = ramp_commands((1.0, 2.0, n_commands))
     policies = policy_lib.load_all(run_dir)
     first = policies[0]
-    env = nominal_env(first.cfg)  # a DR run's policies are compared on the nominal robot
+    env = first.env  # the robot the policies were measured on (a DR run's: the nominal one)
     steps, keep = env.robot.episode_steps, _trace_rows(commands)
     # one compiled MJX rollout for all agents: their parameters are an argument
     mjx_run = jax.jit(jax.vmap(lambda p, c: bound.episode_from_rest(
