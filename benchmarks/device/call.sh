@@ -17,7 +17,7 @@ if [ ! -f /tmp/res/queue.log ]; then
   echo "$(date -u +%FT%TZ) queue started" > /tmp/res/queue.log; echo "${2:-gv 4d cone dr throughput nstep3 diagnosis batch2048}" > /tmp/res/steps
   setsid nohup bash /tmp/repo/benchmarks/device/job.sh > /tmp/res/job.out 2>&1 < /dev/null &
 fi
-snap() { (cd /tmp/res && tar czf $OUT/res.part --exclude=checkpoints --exclude=policy --exclude=tb . 2>/dev/null) \
+snap() { (cd /tmp/res && tar czf $OUT/res.part --exclude=checkpoints --exclude=policy --exclude=tb --exclude=pol . 2>/dev/null) \
   && mv $OUT/res.part $OUT/res.tgz; LAST=$(date +%s); }
 LAST=$T0
 while [ $(( $(date +%s) - T0 )) -lt $W ] && ! grep -q "queue done" /tmp/res/queue.log; do
