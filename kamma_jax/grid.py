@@ -175,6 +175,7 @@ def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bo
                                  "wall_s": time.perf_counter() - t_pack,
                                  "env_steps_per_s": summary["env_steps_per_s"],
                                  "reused": summary.get("reused", False),
+                                 "trained_on": summary.get("device"),
                                  "run_dir": str(run_dir.relative_to(out))})
         results["commands"] = ev["commands"]
         results["full_torque_bound"] = ev["full_torque_bound"]
@@ -195,7 +196,7 @@ def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bo
                 "stability": {"per_seed": grades,
                               "grade": max(grades, key=GRADE_ORDER.index)}}
     results["wall_s"] = time.perf_counter() - t0
-    results["device"] = device_summary()
+    results["device"] = device_summary()  # this process's; a reused pack's is its "trained_on"
     if distributed.primary():  # every process holds the same results: one writes them
         write_text(out / "results.json", json.dumps(_jsonable(results), indent=1))
         write_text(out / "tables.md", tables_md(results, grid.tables))
@@ -417,7 +418,8 @@ def main(argv: list[str] | None = None) -> int:
     print((Path(args.out) / "tables.md").read_text())
     print(f"grid wall time {res['wall_s']:.1f} s; packs: " + "; ".join(
         f"{'+'.join(p['variants'])}: {p['agents']} agents, compile {p['compile_s']:.1f} s, "
-        f"train {p['train_s']:.1f} s" + (" (trained earlier, reused)" if p.get("reused") else "")
+        f"train {p['train_s']:.1f} s" + (f" (trained earlier on {p.get('trained_on') or 'an unrecorded device'}, reused)"
+           if p.get("reused") else "")
         for p in res["packs"]))
     return 0
 

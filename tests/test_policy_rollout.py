@@ -151,6 +151,8 @@ def test_grid_rerun_reuses_finished_runs_and_finishes_an_interrupted_one(tiny_gr
     shutil.copytree(tiny_grid, out)
     run = next((out / "runs").iterdir())
     before = (run / "eval.json").read_bytes()
+    summary = json.loads((run / "summary.json").read_text())
+    (run / "summary.json").write_text(json.dumps({**summary, "device": "NVIDIA H200"}))
     finished = {p: p.stat().st_mtime_ns for p in run.rglob("*") if p.is_file()}
     assert grid.main(["tiny", "--out", str(out), "--no-progress"]) == 0
     assert {p: p.stat().st_mtime_ns for p in run.rglob("*") if p.is_file()} == finished
@@ -158,6 +160,9 @@ def test_grid_rerun_reuses_finished_runs_and_finishes_an_interrupted_one(tiny_gr
     first, again = (json.loads((d / "results.json").read_text())["packs"] for d in (tiny_grid, out))
     assert [p["reused"] for p in first] == [False] and [p["reused"] for p in again] == [True]
     assert again[0]["train_s"] == first[0]["train_s"] > 0
+    # The training device is the pack's own, not the one that re-read it.
+    assert (first[0]["trained_on"], again[0]["trained_on"]) == ("cpu", "NVIDIA H200")
+    assert "(trained earlier on NVIDIA H200, reused)" in capsys.readouterr().out
     # As if stopped while writing the policy: the final checkpoint and eval.json are there.
     eval_mtime = (run / "eval.json").stat().st_mtime_ns
     shutil.rmtree(run / "policy")
