@@ -418,10 +418,15 @@ def main(argv: list[str] | None = None) -> int:
     print((Path(args.out) / "tables.md").read_text())
     print(f"grid wall time {res['wall_s']:.1f} s; packs: " + "; ".join(
         f"{'+'.join(p['variants'])}: {p['agents']} agents, compile {p['compile_s']:.1f} s, "
-        f"train {p['train_s']:.1f} s" + (f" (trained earlier on {p.get('trained_on') or 'an unrecorded device'}, reused)"
-           if p.get("reused") else "")
-        for p in res["packs"]))
+        f"train {p['train_s']:.1f} s" + _reuse_note(p) for p in res["packs"]))
     return 0
+
+
+def _reuse_note(pack: dict[str, Any]) -> str:
+    """What the summary line says of a pack trained by an earlier grid command."""
+    if not pack.get("reused"):
+        return ""
+    return f" (trained earlier on {pack.get('trained_on') or 'an unrecorded device'}, reused)"
 
 
 if __name__ == "__main__":
