@@ -21,6 +21,7 @@
 # 15 agents in two programs, ~11 min); drintegral: only its integral variant (5 agents, one
 # program; the other two ran on 2026-12-21, results/gpu-dr-default); dr25: KAMMA-GV DR with and
 # without the integrals on seeds 25-29 (two programs of 5, ~11 min: 10 seeds for the preset's choice);
+# dr25i: only its integral program (~6 min; the other ran on 2026-12-22, results/gpu-dr25);
 # drwide: the integral variant trained on 0.5-2.5 m/s commands with twice the episodes (seeds
 # 20-24, ~10 min: does the full size keep the rest of the suite while the wide ramp's low commands
 # are trained? At small size it did not, results/small-cpu-dr-integral-wide-commands); newton: the raw
@@ -74,6 +75,7 @@ for s in $(cat $S/steps); do
     drdefault) grid drdefault dr-default ;;
     drintegral) grid drintegral dr-default --variants kamma-gv-dr-integral ;;
     dr25) grid dr25 dr-default --variants kamma-gv-dr kamma-gv-dr-integral --first-seed 25 ;;
+    dr25i) grid dr25i dr-default --variants kamma-gv-dr-integral --first-seed 25 ;;
     drwide) grid drwide dr-default --variants kamma-gv-dr-integral --episodes 10000 \
       --set curriculum.v_low=0.5 --set curriculum.v_high=2.5 --set task.v_cmd_low=0.5 \
       --set task.v_cmd_high=2.5 --set curriculum.gv_sigma_end=1.0 ;;
