@@ -74,6 +74,14 @@ variants:
     config: configs/kamma-gv.yaml
     seeds: 10
     set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1]
+  # KAMMA-IL on the project default without the actor's pre-activation penalty: on the default
+  # (results/tuned) its torque tops out at ~2.5 of 3 N·m, 1.18x the Controller; is the penalty
+  # what holds it there against the imitation reward's pull? Compare with seeds 20-24 of the
+  # tuned grid's kamma-il (the same config with the penalty).
+  il-no-preact:
+    config: configs/kamma-il.yaml
+    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1,
+          agent.actor_preact_penalty=0]
 tables:
   single: [thesis, gamma-0.99, gamma-0.97, reward-x0.1, obs-norm, q-bound, preact-0.01,
            trunc-terminal, noise-per-env, handover-150k, td3, layernorm, controller]
@@ -82,3 +90,4 @@ tables:
              default-upd64, default-batch2048, default-nstep3, controller]
   noise: [default, default-noise0.2, default-noise-per-env, controller]
   fine: [default-upd64, project-default, project-default-gv, controller]
+  il: [il-no-preact, controller]
