@@ -26,14 +26,17 @@ done
 cat /tmp/res/queue.log; tail -n 5 /tmp/res/*.log
 for m in /tmp/res/*/runs/*/metrics.csv; do [ -f "$m" ] && echo "$m: last chunk $(tail -n 1 "$m" | cut -d, -f1) (one row per chunk and agent)"; done; nvidia-smi --query-gpu=memory.used,utilization.gpu --format=csv
 snap; cd /tmp/res
-# Policies: each finished step's packed once into 14 MiB pieces under /tmp/res/pol; every call
-# returns the next pieces not yet returned, as many as fit beside res.tgz in what a call brings
-# back (8 files, 64 MiB). Join a step's pieces in name order: cat STEP.tgz.* | tar xzf -
+# Policies: each finished pack (a run directory with its summary.json, which the runner writes
+# last), also one of a step still running or cut off, packed once into 14 MiB pieces under
+# /tmp/res/pol as STEP.packN.tgz.aa, .ab, ...; every call returns the next pieces not yet
+# returned, as many as fit beside res.tgz in what a call brings back (8 files of at most
+# 16 MiB, 64 MiB). Join a pack's pieces in name order: cat STEP.packN.tgz.* | tar xzf -
 mkdir -p pol
-for d in */runs; do st=${d%/runs}
-  [ -f pol/$st.packed ] || ! grep -q "end $st rc=0" queue.log || ! ls $st/runs/*/policy.json > /dev/null 2>&1 \
-    || { tar czf - $st/runs/*/policy $st/runs/*/policy.json | split -b 14m - pol/$st.tgz. && touch pol/$st.packed; }
+for d in */runs/pack*/; do d=${d%/}; key=${d%%/*}.$(basename "$d" | cut -d- -f1)
+  [ -f pol/$key.packed ] || [ ! -f $d/summary.json ] || [ ! -f $d/policy.json ] \
+    || { tar czf - $d/policy $d/policy.json | split -b 14m - pol/$key.tgz. && touch pol/$key.packed; }
 done
+[ $(stat -c %s $OUT/res.tgz) -le 16777216 ] || echo "res.tgz is over 16 MiB and will not come back: leave more out of it"
 room=$(( 64 * 1048576 - $(stat -c %s $OUT/res.tgz) - 1048576 )); files=1; left=
 for f in pol/*.tgz.*; do
   [ -f "$f" ] && [ ! -f "pol/sent/${f#pol/}" ] || continue

@@ -1,7 +1,7 @@
 #!/bin/bash
 # Keep what a device call brought back, at once, before anything else (run here, from the repo
 # root, with the call's files_at folder): unpacks call.sh's res.tgz into
-# benchmarks/raw/incoming/<UTC time>/, joins each step's policy pieces (with those kept from
+# benchmarks/raw/incoming/<UTC time>/, joins each pack's policy pieces (with those kept from
 # earlier calls) and unpacks them there too, and commits it all, so a session cut off afterwards
 # loses nothing (on 2026-12-22 a whole tuned7a grid was lost that way). Sorting the steps into
 # results/ folders with READMEs comes after, from there.
@@ -20,7 +20,7 @@ for f in "$src"/*; do
   esac
 done
 git add "$dest"
-# A step's pieces (STEP.tgz.aa, .ab, ...) may come over several calls: join all kept so far.
+# A pack's pieces (STEP.packN.tgz.aa, .ab, ...) may come over several calls: join all kept so far.
 for step in $(ls "$dest" | sed -n 's/\.tgz\.[a-z][a-z]$//p' | sort -u); do
   pieces=$(ls "$in"/*/"$step".tgz.?? | awk -F/ '!seen[$NF]++' | sort -t/ -k5)
   tmp=$(mktemp -d)  # a truncated archive unpacks part of a file before it fails
