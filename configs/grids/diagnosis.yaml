@@ -74,10 +74,12 @@ variants:
     config: configs/kamma-gv.yaml
     seeds: 10
     set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1]
-  # KAMMA-IL on the project default without the actor's pre-activation penalty: on the default
-  # (results/tuned) its torque tops out at ~2.5 of 3 N·m, 1.18x the Controller; is the penalty
-  # what holds it there against the imitation reward's pull? Compare with seeds 20-24 of the
-  # tuned grid's kamma-il (the same config with the penalty).
+  # KAMMA-IL on the project default (the tuned grid's kamma-il), with and without the actor's
+  # pre-activation penalty: on the default (results/tuned) its torque tops out at ~2.5 of 3 N·m,
+  # 1.18x the Controller; is the penalty what holds it there against the imitation reward's pull?
+  il-default:
+    config: configs/kamma-il.yaml
+    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1]
   il-no-preact:
     config: configs/kamma-il.yaml
     set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1,
@@ -90,4 +92,4 @@ tables:
              default-upd64, default-batch2048, default-nstep3, controller]
   noise: [default, default-noise0.2, default-noise-per-env, controller]
   fine: [default-upd64, project-default, project-default-gv, controller]
-  il: [il-no-preact, controller]
+  il: [il-default, il-no-preact, controller]
