@@ -2,7 +2,7 @@
 # One GPU-machine call of the session's sweep (run from the repo root there, `.whl` carried:
 # ../shared/device-wheels.sh): installs the wheels once, starts benchmarks/device/job.sh once as
 # a background job that outlives the call (setsid), waits up to $1 s, and puts what is finished
-# into $OUT (res.tgz without checkpoints; the finished steps' policies, in pieces). $2: job.sh's
+# into $OUT (res.tgz without checkpoints; the finished packs' policies, in pieces). $2: job.sh's
 # steps, in order.
 # res.tgz is refreshed every minute of the wait, so a call cut off by the device-time limit
 # still returns the logs and metrics written so far.
