@@ -21,15 +21,15 @@ for f in "$src"/*; do
 done
 git add "$dest"
 # A pack's pieces (STEP.packN.tgz.aa, .ab, ...) may come over several calls: join all kept so far.
-for step in $(ls "$dest" | sed -n 's/\.tgz\.[a-z][a-z]$//p' | sort -u); do
-  pieces=$(ls "$in"/*/"$step".tgz.?? | awk -F/ '!seen[$NF]++' | sort -t/ -k5)
+for pack in $(ls "$dest" | sed -n 's/\.tgz\.[a-z][a-z]$//p' | sort -u); do
+  pieces=$(ls "$in"/*/"$pack".tgz.?? | awk -F/ '!seen[$NF]++' | sort -t/ -k5)
   tmp=$(mktemp -d)  # a truncated archive unpacks part of a file before it fails
   if cat $pieces | tar xzf - -C "$tmp" 2>/dev/null; then
     cp -r "$tmp"/. "$dest"/
     git rm -q --cached --ignore-unmatch $pieces > /dev/null; rm -f $pieces; git add "$dest"
-    echo "$step: policies unpacked into $dest"
+    echo "$pack: policies unpacked into $dest"
   else
-    echo "$step: $(echo $pieces | wc -w) piece(s) kept, not all returned yet (call.sh names the rest)"
+    echo "$pack: $(echo $pieces | wc -w) piece(s) kept, not all returned yet (call.sh names the rest)"
   fi
   rm -rf "$tmp"
 done
