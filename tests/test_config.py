@@ -201,8 +201,9 @@ def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
     # thesis rows) and its domain-randomised rows; the anneal grid's rates and the smooth grid's
     # CAPS weights are traced (one program each).
     shaped = [["default-upd64"], ["default-batch2048"], ["default-nstep3"],
-              ["project-default", "project-default-gv", "il-default", "il-no-preact"]]
-    for name, agents, own in (("diagnosis", 25 * 5 + 4 * 10, shaped),
+              ["project-default", "project-default-gv", "il-default", "il-no-preact"],
+              ["project-default-integral", "project-default-gv-integral"]]
+    for name, agents, own in (("diagnosis", 25 * 5 + 6 * 10, shaped),
                               ("small-cpu", 7 * 5, [["default", "default-gv"],
                                                     ["default-gv-dr", "default-gv-dr-caps3",
                                                      "default-gv-dr-spatial"]]),

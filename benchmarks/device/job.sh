@@ -39,6 +39,9 @@
 # adaptive4d, adaptivegv: issue 13's adaptive grid (configs/grids/adaptive.yaml) in its two packs.
 # il: KAMMA-IL on the project default with and without the pre-activation penalty (10 agents,
 # ~6 min: does the penalty cap its torque at ~2.5 N·m? results/tuned).
+# integral: the project default's KAMMA 4D and KAMMA-GV with the error integrals as inputs, 10
+# seeds each (20 agents, one program, ~9.5 min on an H100): issue 10's best seed and KAMMA-GV's
+# steady state, beside results/gpu-project-default.
 # readme: the README's main command on its own (one agent), timed; its run lands in /tmp/res/readme.
 # Shift suites and sim2sim run on the CPU from the policies that come back
 # (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds instead of the grid's own count
@@ -79,6 +82,7 @@ for s in $(cat $S/steps); do
     dr25) grid dr25 dr-default --variants kamma-gv-dr kamma-gv-dr-integral --first-seed 25 ;;
     dr25i) grid dr25i dr-default --variants kamma-gv-dr-integral --first-seed 25 ;;
     il) grid il diagnosis --variants il-default il-no-preact ;;
+    integral) grid integral diagnosis --variants project-default-integral project-default-gv-integral ;;
     drwide) grid drwide dr-default --variants kamma-gv-dr-integral --episodes 10000 \
       --set curriculum.v_low=0.5 --set curriculum.v_high=2.5 --set task.v_cmd_low=0.5 \
       --set task.v_cmd_high=2.5 --set curriculum.gv_sigma_end=1.0 ;;

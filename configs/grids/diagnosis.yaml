@@ -74,6 +74,21 @@ variants:
     config: configs/kamma-gv.yaml
     seeds: 10
     set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1]
+  # The project default with the observed errors' running integrals as two more inputs
+  # (task.obs_error_integral, as kamma-gv-dr-integral of configs/grids/dr-default.yaml has them):
+  # under DR they took the steady-state error at the median seed from 0.020 to 0.012 and the
+  # best seed to 0.341 m/s (results/dr-default); do they take the non-DR default to issue 10's
+  # best seed <= 0.340 and KAMMA-GV's steady state <= 0.03? Their own program (wider input).
+  project-default-integral:
+    config: configs/kamma.yaml
+    seeds: 10
+    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1,
+          task.obs_error_integral=true]
+  project-default-gv-integral:
+    config: configs/kamma-gv.yaml
+    seeds: 10
+    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1,
+          task.obs_error_integral=true]
   # KAMMA-IL on the project default (the tuned grid's kamma-il), with and without the actor's
   # pre-activation penalty: on the default (results/tuned) its torque tops out at ~2.5 of 3 N·m,
   # 1.18x the Controller; is the penalty what holds it there against the imitation reward's pull?
@@ -92,4 +107,6 @@ tables:
              default-upd64, default-batch2048, default-nstep3, controller]
   noise: [default, default-noise0.2, default-noise-per-env, controller]
   fine: [default-upd64, project-default, project-default-gv, controller]
+  integral: [project-default, project-default-gv, project-default-integral,
+             project-default-gv-integral, controller]
   il: [il-default, il-no-preact, controller]
