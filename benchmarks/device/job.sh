@@ -83,6 +83,7 @@ for s in $(cat $S/steps); do
     dr25i) grid dr25i dr-default --variants kamma-gv-dr-integral --first-seed 25 ;;
     il) grid il diagnosis --variants il-default il-no-preact ;;
     integral) grid integral diagnosis --variants project-default-integral project-default-gv-integral ;;
+    long) grid long diagnosis --variants project-default project-default-gv --episodes 10000 ;;
     drwide) grid drwide dr-default --variants kamma-gv-dr-integral --episodes 10000 \
       --set curriculum.v_low=0.5 --set curriculum.v_high=2.5 --set task.v_cmd_low=0.5 \
       --set task.v_cmd_high=2.5 --set curriculum.gv_sigma_end=1.0 ;;
