@@ -79,8 +79,8 @@ def parse_renames(pairs: list[str]) -> dict[str, str]:
     for pair in pairs:
         old, sep, new = pair.partition("=")
         if not sep or not old or not new:
-            raise UserError(f"--rename {pair!r}: expected OLD=NEW (a part's variant name, then "
-                            "the grid's)")
+            raise UserError(f"--rename {pair!r}: expected OLD=NEW (a variant's name in the inputs, "
+                            "then the name to use)")
         if old in out:
             raise UserError(f"--rename names {old!r} twice")
         out[old] = new

@@ -26,12 +26,9 @@ import numpy as np
 from kamma_jax import config as C
 from kamma_jax import stats
 from kamma_jax.errors import ArgumentParser, UserError, finish, reading_input, run_command
+from kamma_jax.merge import PROTOCOL_RTOL, parse_renames
 from kamma_jax.robustness import robustness_suite
 from kamma_jax.rundir import RunDir, read_json, write_json, write_text
-
-CONTROLLER_RTOL = 1e-3
-"""How far the Controller's error under one shift may differ between runs and be the same shift
-(batched physics rounds differently between programs and cards; kamma_jax.merge.PROTOCOL_RTOL)."""
 
 
 @dataclass
@@ -101,7 +98,7 @@ def join(run_dirs: list[str], rename: dict[str, str]) -> tuple[dict[str, dict[st
             shift = names.get(settings_key(res["settings"]), res["shift"])
             ctrl = float(np.mean(res["controller"]["tracking_error"]))
             first = controllers.setdefault(shift, ctrl)
-            if abs(first - ctrl) > CONTROLLER_RTOL * first:
+            if abs(first - ctrl) > PROTOCOL_RTOL * first:  # the same shift, rounded otherwise
                 raise UserError(f"{run_dir / name}: the Controller's error under {shift} is "
                                 f"{ctrl:.4f} m/s, another run's {first:.4f}: not the same shift "
                                 "(another robot or ramp)")
@@ -165,8 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, help="write the table to OUT (.md) and its numbers to "
                                              "OUT with .json")
     args = ap.parse_args(argv)
-    rename = dict(_pair(r) for r in args.rename)
-    cells, order = join(args.run_dirs, rename)
+    cells, order = join(args.run_dirs, parse_renames(args.rename))
     known = {v for row in cells.values() for v in row}
     for a, b in args.compare:
         for v in (a, b):
@@ -180,13 +176,6 @@ def main(argv: list[str] | None = None) -> int:
         write_json(args.out.with_suffix(".json"), payload(cells, order))
         print(f"wrote {args.out} and {args.out.with_suffix('.json')}")
     return 0
-
-
-def _pair(text: str) -> tuple[str, str]:
-    old, sep, new = text.partition("=")
-    if not (sep and old and new):
-        raise UserError(f"--rename {text!r}: write it as OLD=NEW")
-    return old, new
 
 
 if __name__ == "__main__":
