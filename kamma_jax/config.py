@@ -290,7 +290,9 @@ class TrainConfig:
     """Size and bookkeeping of a run."""
 
     num_envs: int = _doc("parallel environments per agent", default=256)
-    episodes: int = _doc("training episodes per agent, counted over all its envs", default=5000)
+    episodes: int = _doc(
+        "training episodes per agent, counted over all its envs (the thesis: 5000, SPEC §5; the "
+        "project default trains twice as long, results/gpu-long)", default=10000)
     num_seeds: int = _doc("independent agents (own keys, networks, replay) in one program",
                           default=1)
     seed: int = _doc("seed of the first agent; agent i uses seed + i", default=20)

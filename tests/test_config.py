@@ -125,7 +125,7 @@ THESIS_AGENT = {"core": "ddpg", "critic_heads": 1, "hidden": (512, 512, 128), "a
 """SPEC §5 / thesis Table 4.2, the thesis preset's agent."""
 
 
-def test_thesis_preset_is_spec_section_5_and_differs_from_the_default_only_in_the_core():
+def test_thesis_preset_is_spec_section_5_and_differs_from_the_default_in_core_and_length():
     for f in sorted((ROOT / "configs" / "thesis").glob("*.yaml")):
         thesis, default = C.load(f), C.load(ROOT / "configs" / f.name)
         assert {k: getattr(thesis.agent, k) for k in THESIS_AGENT} == THESIS_AGENT, f.name
@@ -133,7 +133,9 @@ def test_thesis_preset_is_spec_section_5_and_differs_from_the_default_only_in_th
             default.task, default.curriculum, default.schedule, default.name)
         assert thesis.agent.algo == default.agent.algo
         assert thesis.agent.replay_capacity == default.agent.replay_capacity
-    assert C.ExperimentConfig().agent.core == "td3"
+        assert thesis.train.episodes == 5000, f.name  # SPEC §5
+    # The project default trains twice as long (results/gpu-long: best seed 0.343 -> 0.338).
+    assert C.ExperimentConfig().agent.core == "td3" and C.ExperimentConfig().train.episodes == 10000
 
 
 def test_dr_presets_cover_the_robustness_suite():
@@ -146,6 +148,7 @@ def test_dr_presets_cover_the_robustness_suite():
         for name, (lo, hi) in lo_hi.items():
             rng = getattr(r, name)
             assert rng[0] <= lo and rng[1] >= hi, (f.name, name)
+        assert C.load(f).train.episodes == 5000, f.name  # as results/dr-default measured them
 
 
 def test_grid_entries_carry_their_own_overrides_and_seed_counts():
@@ -201,9 +204,11 @@ def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
     # thesis rows) and its domain-randomised rows; the anneal grid's rates and the smooth grid's
     # CAPS weights are traced (one program each).
     shaped = [["default-upd64"], ["default-batch2048"], ["default-nstep3"],
-              ["project-default", "project-default-gv", "il-default", "il-no-preact"],
+              ["project-default", "project-default-gv", "project-default-ddpg",
+               "project-default-no-layernorm", "project-default-no-q-bound", "il-default",
+               "il-no-preact"],
               ["project-default-integral", "project-default-gv-integral"]]
-    for name, agents, own in (("diagnosis", 25 * 5 + 6 * 10, shaped),
+    for name, agents, own in (("diagnosis", 28 * 5 + 6 * 10, shaped),
                               ("small-cpu", 7 * 5, [["default", "default-gv"],
                                                     ["default-gv-dr", "default-gv-dr-caps3",
                                                      "default-gv-dr-spatial"]]),

@@ -18,3 +18,6 @@ randomization:
   noise_v: [0.0, 0.06]
   noise_omega: [0.0, 0.06]
   latency_prob: 0.25
+# The thesis's 5,000 training episodes, as the DR presets were measured (results/dr-default);
+# the project default's 10,000 were measured without DR (results/gpu-long).
+train: {episodes: 5000}

@@ -11,6 +11,9 @@ seeds: 10
 seed: 20
 # Applied to every variant before --set: grids checkpoint only at the end, without the replay.
 set:
+  # The thesis's 5,000 training episodes, half the project default's 10,000: the clock hands over at
+  # episode 2,816, and 50 agents at 10,000 would need more than one session's device time.
+  - train.episodes=5000
   - probe.envs=16
   - train.checkpoint_every=1000000
   - train.checkpoint_replay=false

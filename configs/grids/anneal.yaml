@@ -7,6 +7,9 @@ name: anneal
 seeds: 10
 seed: 20
 set:
+  # The thesis's 5,000 training episodes, not the project default's 10,000: measured so
+  # (results/gpu-anneal).
+  - train.episodes=5000
   - train.checkpoint_every=1000000
   - train.checkpoint_replay=false
 variants:

@@ -9,6 +9,9 @@ name: diagnosis
 seeds: 5
 seed: 20
 set:
+  # The thesis's 5,000 training episodes, not the project default's 10,000: its rows were measured
+  # so; the `long` job step passes --episodes 10000.
+  - train.episodes=5000
   - agent.critics=2
   # The diagnosis is of the core on normalised observations alone and without CAPS (its rows
   # predate the fine inputs and the CAPS temporal term of the project default); the `fine` rows
@@ -89,6 +92,22 @@ variants:
     seeds: 10
     set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1,
           task.obs_error_integral=true]
+  # The project default with one core ingredient taken out, seeds 20-24 (job step
+  # `ablation-default`, at the default's 10,000 episodes beside results/gpu-long): at 16 updates
+  # without fine inputs and CAPS no single one was needed (results/gpu-ablation). Observation
+  # normalisation is not among them: the fine inputs are built on it.
+  project-default-ddpg:
+    config: configs/kamma.yaml
+    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1,
+          agent.core=ddpg]
+  project-default-no-layernorm:
+    config: configs/kamma.yaml
+    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1,
+          agent.critic_layernorm=false]
+  project-default-no-q-bound:
+    config: configs/kamma.yaml
+    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1,
+          agent.q_bound=false]
   # KAMMA-IL on the project default (the tuned grid's kamma-il), with and without the actor's
   # pre-activation penalty: on the default (results/tuned) its torque tops out at ~2.5 of 3 N·m,
   # 1.18x the Controller; is the penalty what holds it there against the imitation reward's pull?
@@ -110,3 +129,5 @@ tables:
   integral: [project-default, project-default-gv, project-default-integral,
              project-default-gv-integral, controller]
   il: [il-default, il-no-preact, controller]
+  ablation-default: [project-default-ddpg, project-default-no-layernorm, project-default-no-q-bound,
+                     controller]

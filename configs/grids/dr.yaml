@@ -9,6 +9,9 @@ name: dr
 seeds: 5
 seed: 20
 set:
+  # The thesis's 5,000 training episodes, not the project default's 10,000: its rows were measured
+  # so.
+  - train.episodes=5000
   # Normalised observations only, no CAPS: these rows continue the DR series measured before fine
   # inputs and the CAPS temporal term became the default (results/gpu-dr, results/gpu-dr4d,
   # results/gpu-anneal); the default's fine inputs and CAPS under DR are measured at small size

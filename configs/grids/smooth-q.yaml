@@ -7,6 +7,8 @@ name: smooth-q
 seeds: 5
 seed: 20
 set:
+  # The thesis's 5,000 training episodes, not the project default's 10,000: measured so.
+  - train.episodes=5000
   # The rows add CAPS to a baseline without it (the project default has the temporal term
   # since 2026-12-18).
   - agent.smooth_temporal=0

@@ -5,6 +5,9 @@ seeds: 10
 seed: 20
 # Applied to every variant before --set: grids checkpoint only at the end, without the replay.
 set:
+  # The thesis's 5,000 training episodes, not the project default's 10,000: measured so
+  # (results/tuned).
+  - train.episodes=5000
   - train.checkpoint_every=1000000
   - train.checkpoint_replay=false
 variants:

@@ -26,3 +26,5 @@ agent:
   q_bound: false
   actor_preact_penalty: 0.0
   policy_average_steps: 0
+train:
+  episodes: 5000
