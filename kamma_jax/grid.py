@@ -232,27 +232,37 @@ COMMAND_GAP = 0.05
 command, whatever its ramp mean (a policy that cannot hold low speeds can still average below the
 Controller by beating it at high ones)."""
 
+ROUGH_RATIO = 10.0
+"""A seed is rough when its mean smoothness (squared torque change per step) exceeds this many
+times the Controller's: its torque alternates between steps, which a ramp mean does not show
+(results/gpu-long: one KAMMA 4D seed at 370x, tracking below the Controller)."""
+
 
 def command_gap_md(results: dict[str, Any], tables: dict[str, list[str]]) -> str:
     """Per variant, each seed's largest excess over the Controller's tracking error at any one
     ramp command: the median seed's, the worst seed's with its command, and how many seeds are
-    more than COMMAND_GAP behind somewhere."""
+    more than COMMAND_GAP behind somewhere; and how many seeds are rough (ROUGH_RATIO)."""
     ctrl = np.asarray(results["controller"]["tracking_error"], float)
+    ctrl_smooth = np.mean(results["controller"]["smoothness"])
     commands = np.asarray(results["commands"], float)
     lines = ["## Every command", "", "Per seed, the largest excess of its tracking error over the "
              "Controller's at any one ramp command (m/s; negative: better at every command), at "
              "the median seed and at the worst, with the worst seed's command; 'behind': seeds "
              f"more than {COMMAND_GAP:g} m/s behind the Controller at some command (a ramp mean "
-             "below the Controller's can hide a command the policy does not hold).", "",
-             "| Method | Largest gap, median seed | Largest gap, worst seed (command) | Behind |",
-             "|---|---|---|---|"]
+             "below the Controller's can hide a command the policy does not hold); 'rough': seeds "
+             f"whose mean smoothness exceeds {ROUGH_RATIO:g}× the Controller's, with the roughest "
+             "seed's ratio (a torque that alternates between steps).", "",
+             "| Method | Largest gap, median seed | Largest gap, worst seed (command) | Behind | "
+             "Rough (roughest) |", "|---|---|---|---|---|"]
     for n, r in learner_rows(results, tables):
         gap = np.asarray(r["tracking_error"], float) - ctrl
         worst = np.unravel_index(np.argmax(gap), gap.shape)
         per_seed = gap.max(axis=1)
+        rough = np.asarray(r["smoothness"], float).mean(axis=1) / ctrl_smooth
         lines.append(f"| {n} | {np.median(per_seed):+.3f} | {gap[worst]:+.3f} "
                      f"({commands[worst[1]]:.2f} m/s) | "
-                     f"{int((per_seed > COMMAND_GAP).sum())}/{len(per_seed)} |")
+                     f"{int((per_seed > COMMAND_GAP).sum())}/{len(per_seed)} | "
+                     f"{int((rough > ROUGH_RATIO).sum())}/{len(rough)} ({rough.max():.3g}×) |")
     return "\n".join(lines + [""])
 
 

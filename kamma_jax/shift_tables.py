@@ -11,6 +11,9 @@ over the seed pairs with its 95 % bootstrap interval (kamma_jax.stats):
     python -m kamma_jax.shift_tables results/gpu-dr-default/runs/pack0-kamma-gv-dr+kamma-dr \\
         results/gpu-dr25/runs/pack0-kamma-gv-dr --compare kamma-gv-dr kamma-dr --out table.md
 
+Two trainings of one variant (the same seeds, another length) are told apart by renaming in one
+run only: `--rename-in RUN_DIR kamma=kamma-long`.
+
 A shift is named by its settings: the robustness suite's name where they match one of its
 shifts (`--set robot.mass=30` is `mass+20pct` on the 25 kg robot), else the file's own name.
 """
@@ -79,8 +82,16 @@ def run_files(run_dir: Path) -> list[tuple[dict[str, Any], str]]:
     return out
 
 
-def join(run_dirs: list[str], rename: dict[str, str]) -> tuple[dict[str, dict[str, Cell]], list[str]]:
-    """{shift: {variant: Cell}} over the runs, and the shifts in suite order (others after)."""
+def join(run_dirs: list[str], rename: dict[str, str],
+         rename_in: dict[str, dict[str, str]] | None = None,
+         ) -> tuple[dict[str, dict[str, Cell]], list[str]]:
+    """{shift: {variant: Cell}} over the runs, and the shifts in suite order (others after).
+
+    `rename_in[run_dir]` renames that run's variants only, before `rename` renames everyone's."""
+    rename_in = rename_in or {}
+    if unknown := sorted(set(rename_in) - set(run_dirs)):
+        raise UserError(f"--rename-in {unknown[0]}: not one of the runs given "
+                        f"({', '.join(run_dirs)})")
     cells: dict[str, dict[str, Cell]] = {}
     controllers: dict[str, float] = {}
     order: list[str] = []
@@ -105,6 +116,7 @@ def join(run_dirs: list[str], rename: dict[str, str]) -> tuple[dict[str, dict[st
             errors = stats.seed_means(res["policy"]["tracking_error"])
             for label, err in zip(res["labels"], errors, strict=True):
                 variant = label.rsplit("/seed", 1)[0]
+                variant = rename_in.get(d, {}).get(variant, variant)
                 variant = rename.get(variant, variant)
                 cell = cells.setdefault(shift, {}).setdefault(variant, Cell(first))
                 if label in cell.seeds:
@@ -159,10 +171,18 @@ def main(argv: list[str] | None = None) -> int:
                     help="add a column P(A better than B) per shift (needs rliable)")
     ap.add_argument("--rename", nargs="+", default=[], metavar="OLD=NEW",
                     help="report variant OLD as NEW (e.g. project-default=kamma)")
+    ap.add_argument("--rename-in", nargs="+", action="append", default=[],
+                    metavar="RUN_DIR OLD=NEW", help="rename in one run only, before --rename "
+                    "(the same variant trained twice: --rename-in RUN_DIR kamma=kamma-long)")
     ap.add_argument("--out", type=Path, help="write the table to OUT (.md) and its numbers to "
                                              "OUT with .json")
     args = ap.parse_args(argv)
-    cells, order = join(args.run_dirs, parse_renames(args.rename))
+    scoped = {}
+    for run_dir, *pairs in args.rename_in:
+        if not pairs:
+            raise UserError(f"--rename-in {run_dir}: give at least one OLD=NEW after the run")
+        scoped[run_dir] = parse_renames(pairs)
+    cells, order = join(args.run_dirs, parse_renames(args.rename), scoped)
     known = {v for row in cells.values() for v in row}
     for a, b in args.compare:
         for v in (a, b):

@@ -74,3 +74,20 @@ def test_a_seed_given_twice_or_another_controller_is_refused(two_runs, tmp_path)
     other = write_run(tmp_path / "other", {"nominal": ({}, 0.45, {"c/seed0": [0.3, 0.3]})})
     with pytest.raises(UserError, match="Controller's error under nominal is 0.4500"):
         shift_tables.join([two_runs[0], str(other)], {})
+
+
+def test_one_variant_trained_twice_is_told_apart_by_a_rename_in_one_run(two_runs, tmp_path):
+    # The same two seeds of a again (another training of them): joined as is they collide; with
+    # run two renamed they are a second variant, equal seed for seed: P(better) = 1/2 (ties half).
+    again = write_run(tmp_path / "again", {
+        "nominal": ({}, 0.4, {"a/seed0": [0.3, 0.5], "a/seed1": [0.2, 0.4]})})
+    with pytest.raises(UserError, match="a/seed0 under nominal is in two of the runs"):
+        shift_tables.join([two_runs[0], str(again)], {})
+    cells, order = shift_tables.join([two_runs[0], str(again)], {"a": "x"},
+                                     {str(again): {"a": "a-long"}})
+    assert sorted(cells["nominal"]) == ["a-long", "x"] and cells["mass+20pct"].keys() == {"x"}
+    md = shift_tables.table(cells, order, [("a-long", "x")], reps=200)
+    nominal = md.splitlines()[2]
+    assert nominal.count("0.875× (2/2; 0.4000)") == 2 and nominal.split(" | ")[-1].startswith("0.50 [")
+    with pytest.raises(UserError, match="--rename-in elsewhere: not one of the runs given"):
+        shift_tables.join([two_runs[0]], {}, {"elsewhere": {"a": "b"}})

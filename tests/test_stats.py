@@ -173,10 +173,16 @@ def test_command_table_finds_a_seed_that_does_not_hold_one_command():
     # Controller 0.10, 0.20, 0.30 m/s at 1, 1.5, 2 m/s. Seed a: 0.20, 0.15, 0.25, a mean of 0.20
     # (the Controller's) but 0.10 behind at 1 m/s; seed b: 0.12, 0.21, 0.28, at most 0.02 behind.
     # Largest gaps 0.10 and 0.02: median 0.06, worst 0.10 at 1 m/s, one seed over 0.05.
-    results = {"commands": [1.0, 1.5, 2.0], "controller": {"tracking_error": [0.1, 0.2, 0.3]},
-               "variants": {"kamma": {"tracking_error": [[0.2, 0.15, 0.25], [0.12, 0.21, 0.28]]}}}
+    # Smoothness: Controller mean 0.02; seed a 0.02 (1x), seed b mean 0.5 (25x): one rough seed.
+    results = {"commands": [1.0, 1.5, 2.0],
+               "controller": {"tracking_error": [0.1, 0.2, 0.3], "smoothness": [0.01, 0.02, 0.03]},
+               "variants": {"kamma": {"tracking_error": [[0.2, 0.15, 0.25], [0.12, 0.21, 0.28]],
+                                      "smoothness": [[0.02, 0.02, 0.02], [0.1, 0.5, 0.9]]}}}
     md = grid.command_gap_md(results, {"t": ["kamma", "controller"]})
-    assert cells(md, "kamma") == ["kamma", "+0.060", "+0.100 (1.00 m/s)", "1/2"]
+    assert cells(md, "kamma") == ["kamma", "+0.060", "+0.100 (1.00 m/s)", "1/2", "1/2 (25×)"]
+    # 9.5 times the Controller's is not yet rough.
+    results["variants"]["kamma"]["smoothness"][1] = [0.19, 0.19, 0.19]
+    assert cells(grid.command_gap_md(results, {"t": ["kamma"]}), "kamma")[4] == "0/2 (9.5×)"
 
 
 def test_cli_writes_tables_and_orderings(tmp_path, monkeypatch):
