@@ -205,10 +205,10 @@ def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
     # CAPS weights are traced (one program each).
     shaped = [["default-upd64"], ["default-batch2048"], ["default-nstep3"],
               ["project-default", "project-default-gv", "project-default-ddpg",
-               "project-default-no-layernorm", "project-default-no-q-bound", "il-default",
-               "il-no-preact"],
+               "project-default-no-layernorm", "project-default-no-q-bound",
+               "project-default-caps3", "il-default", "il-no-preact"],
               ["project-default-integral", "project-default-gv-integral"]]
-    for name, agents, own in (("diagnosis", 28 * 5 + 6 * 10, shaped),
+    for name, agents, own in (("diagnosis", 28 * 5 + 7 * 10, shaped),
                               ("small-cpu", 7 * 5, [["default", "default-gv"],
                                                     ["default-gv-dr", "default-gv-dr-caps3",
                                                      "default-gv-dr-spatial"]]),

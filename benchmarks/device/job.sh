@@ -46,6 +46,8 @@
 # ~16 min on an H200; results/gpu-long: since then the default's length); ablation-default: the
 # default with TD3, critic LayerNorm or the bounded target taken out, seeds 20-24 at 10,000 episodes
 # (15 agents, ~13 min), beside results/gpu-long.
+# caps4d: KAMMA 4D on the project default with CAPS temporal weight 3, 10 seeds at 10,000
+# episodes (10 agents, ~11 min): does it stop the 4D seed that chatters in results/gpu-long?
 # readme: the README's main command on its own (one agent), timed; its run lands in /tmp/res/readme.
 # Shift suites and sim2sim run on the CPU from the policies that come back
 # (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds instead of the grid's own count
@@ -90,6 +92,7 @@ for s in $(cat $S/steps); do
     long) grid long diagnosis --variants project-default project-default-gv --episodes 10000 ;;
     ablation-default) grid ablation-default diagnosis --variants project-default-ddpg \
       project-default-no-layernorm project-default-no-q-bound --episodes 10000 ;;
+    caps4d) grid caps4d diagnosis --variants project-default-caps3 --episodes 10000 ;;
     drwide) grid drwide dr-default --variants kamma-gv-dr-integral --episodes 10000 \
       --set curriculum.v_low=0.5 --set curriculum.v_high=2.5 --set task.v_cmd_low=0.5 \
       --set task.v_cmd_high=2.5 --set curriculum.gv_sigma_end=1.0 ;;

@@ -108,6 +108,13 @@ variants:
     config: configs/kamma.yaml
     set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1,
           agent.q_bound=false]
+  # KAMMA 4D on the project default with three times the CAPS temporal weight, 10 seeds (job step
+  # `caps4d`, at 10,000 episodes beside results/gpu-long): one seed of ten there alternates its
+  # torque 0-3 N·m between steps during the approach; does a stronger smoothness term stop it?
+  project-default-caps3:
+    config: configs/kamma.yaml
+    seeds: 10
+    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=3]
   # KAMMA-IL on the project default (the tuned grid's kamma-il), with and without the actor's
   # pre-activation penalty: on the default (results/tuned) its torque tops out at ~2.5 of 3 N·m,
   # 1.18x the Controller; is the penalty what holds it there against the imitation reward's pull?
@@ -131,3 +138,4 @@ tables:
   il: [il-default, il-no-preact, controller]
   ablation-default: [project-default-ddpg, project-default-no-layernorm, project-default-no-q-bound,
                      controller]
+  caps4d: [project-default-caps3, controller]
