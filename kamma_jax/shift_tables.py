@@ -181,6 +181,8 @@ def main(argv: list[str] | None = None) -> int:
     for run_dir, *pairs in args.rename_in:
         if not pairs:
             raise UserError(f"--rename-in {run_dir}: give at least one OLD=NEW after the run")
+        if run_dir in scoped:
+            raise UserError(f"--rename-in {run_dir}: given twice; put all its OLD=NEW in one")
         scoped[run_dir] = parse_renames(pairs)
     cells, order = join(args.run_dirs, parse_renames(args.rename), scoped)
     known = {v for row in cells.values() for v in row}

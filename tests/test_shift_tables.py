@@ -91,3 +91,6 @@ def test_one_variant_trained_twice_is_told_apart_by_a_rename_in_one_run(two_runs
     assert nominal.count("0.875× (2/2; 0.4000)") == 2 and nominal.split(" | ")[-1].startswith("0.50 [")
     with pytest.raises(UserError, match="--rename-in elsewhere: not one of the runs given"):
         shift_tables.join([two_runs[0]], {}, {"elsewhere": {"a": "b"}})
+    with pytest.raises(UserError, match="given twice; put all its OLD=NEW in one"):
+        shift_tables.main([str(again), "--rename-in", str(again), "a=b",
+                           "--rename-in", str(again), "a=c"])
