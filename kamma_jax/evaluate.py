@@ -145,16 +145,21 @@ def agent_rows(env: Any, act: Callable[[Any, jax.Array], jax.Array], params: Seq
 def convergence(rewards: np.ndarray, episodes: np.ndarray) -> dict[str, Any]:
     """Convergence episode and stability grade from a per-chunk true-reward curve.
 
-    Final level F = mean of the last 10 % of chunks; band = 10 % of the curve's range (at least
-    1e-6). The convergence episode is the first logged episode count after which every chunk
-    stays within the band of F. Grade: 'stable' if that happens within the first 80 % of the
-    run, 'late' if after, 'unstable' if even the last 10 % leave the band.
+    Final level F = mean of the last 10 % of chunks; band = the larger of 10 % of the curve's
+    range and three times its chunk-to-chunk noise (robust sigma from second differences,
+    which a piecewise-linear trend leaves at zero: 1.4826 * MAD / sqrt(6)), so that a curve
+    flat within its noise, as the randomly drawn commands make it, is not graded unstable.
+    The convergence episode is the first logged episode count after which every chunk stays
+    within the band of F. Grade: 'stable' if that happens within the first 80 % of the run,
+    'late' if after, 'unstable' if even the last 10 % leave the band.
     """
     r = np.asarray(rewards, float)
     n = len(r)
     tail = max(1, n // 10)
     final = r[-tail:].mean()
-    band = max(0.1 * (r.max() - r.min()), 1e-6)
+    d2 = np.diff(r, 2)
+    noise = 1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6) if n > 2 else 0.0
+    band = max(0.1 * (r.max() - r.min()), 3 * noise, 1e-6)
     inside = np.abs(r - final) <= band
     outside = np.nonzero(~inside)[0]
     first = 0 if outside.size == 0 else outside[-1] + 1
@@ -166,10 +171,11 @@ def convergence(rewards: np.ndarray, episodes: np.ndarray) -> dict[str, Any]:
 
 STABILITY_RULE = (
     "per seed, on the per-chunk mean true (unshaped) reward: final level F = mean of the last "
-    "10% of chunks, band = 10% of the curve's range; convergence episode = first logged episode "
-    "after which every chunk stays within F +/- band; 'stable' if it converges within the first "
-    "80% of training, 'late' if after, 'unstable' if the last 10% leave the band. The variant "
-    "grade is the worst grade of its seeds.")
+    "10% of chunks, band = the larger of 10% of the curve's range and 3 sigma of its "
+    "chunk-to-chunk noise (sigma = 1.4826 MAD of second differences / sqrt 6); convergence "
+    "episode = first logged episode after which every chunk stays within F +/- band; 'stable' "
+    "if it converges within the first 80% of training, 'late' if after, 'unstable' if the last "
+    "10% leave the band. The variant grade is the worst grade of its seeds.")
 GRADE_ORDER = ("stable", "late", "unstable")
 
 

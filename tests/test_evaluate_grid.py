@@ -60,6 +60,13 @@ def test_convergence_rule_on_hand_made_curves():
     assert convergence(late, episodes)["grade"] == "late"
     noisy = np.array([-1, -1, -1, -1, -1, -1, -1, -1, -1, -10.0] * 2)
     assert convergence(noisy, np.arange(1, 21))["grade"] == "unstable"
+    # Flat within its noise: -10 +/- 0.5 alternating. Range 1 gives a band of 0.1, which every
+    # chunk leaves; second differences are +/-2, MAD 2, sigma 1.4826 * 2 / sqrt(6) = 1.2106,
+    # band 3.6316: stable from the first chunk.
+    flat = -10 + 0.5 * np.array([1, -1] * 10)
+    c = convergence(flat, np.arange(1, 21) * 100)
+    assert c["grade"] == "stable" and c["episode"] == 100
+    assert abs(c["band"] - 3.6316) < 1e-4
 
 
 def test_full_torque_bound_never_above_the_controller(env):
