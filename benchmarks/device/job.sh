@@ -49,6 +49,9 @@
 # caps4d: KAMMA 4D on the project default with CAPS temporal weight 3, 10 seeds at 10,000
 # episodes (10 agents, ~11 min): does it stop the 4D seed that chatters in results/gpu-long?
 # readme: the README's main command on its own (one agent), timed; its run lands in /tmp/res/readme.
+# ttq-ours, ttq-sac, ttq-ppo: issue 11's time to quality (benchmarks/RESULTS.md §8), one trainer
+# each, its three seeds one after another, 90 s of training clock per seed (~6, ~9.5, ~9 min);
+# merge the three JSON files here with `python -m benchmarks.time_to_quality --merge`.
 # Shift suites and sim2sim run on the CPU from the policies that come back
 # (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds instead of the grid's own count
 # (e.g. 4d:5). Each step's log and results land in /tmp/res/NAME; queue.log says what started
@@ -117,6 +120,8 @@ for s in $(cat $S/steps); do
     adaptive4d) grid adaptive4d adaptive --variants kamma kamma-sched kamma-early kamma-q kamma-all ;;
     adaptivegv) grid adaptivegv adaptive --variants kamma-gv kamma-gv-sched kamma-gv-early \
       kamma-gv-cur kamma-gv-q kamma-gv-all ;;
+    ttq-ours|ttq-sac|ttq-ppo) step $s python3 -m benchmarks.time_to_quality --trainers ${s#ttq-} \
+      --budget-s 90 --json $S/$s.json ;;
     readme) step readme bash -c "time python3 train.py --algo kamma --curriculum gv --num-envs 256 \
       --no-progress --run-dir $S/readme/run" ;;
     *) echo "$(date -u +%FT%TZ) unknown step $s" >> $S/queue.log ;;
