@@ -153,12 +153,13 @@ def convergence(rewards: np.ndarray, episodes: np.ndarray) -> dict[str, Any]:
     within the band of F. Grade: 'stable' if that happens within the first 80 % of the run,
     'late' if after, 'unstable' if even the last 10 % leave the band.
     """
+    from scipy.stats import median_abs_deviation
+
     r = np.asarray(rewards, float)
     n = len(r)
     tail = max(1, n // 10)
     final = r[-tail:].mean()
-    d2 = np.diff(r, 2)
-    noise = 1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6) if n > 2 else 0.0
+    noise = median_abs_deviation(np.diff(r, 2), scale="normal") / np.sqrt(6) if n > 2 else 0.0
     band = max(0.1 * (r.max() - r.min()), 3 * noise, 1e-6)
     inside = np.abs(r - final) <= band
     outside = np.nonzero(~inside)[0]
