@@ -48,6 +48,7 @@
 # (15 agents, ~13 min), beside results/gpu-long.
 # caps4d: KAMMA 4D on the project default with CAPS temporal weight 3, 10 seeds at 10,000
 # episodes (10 agents, ~11 min): does it stop the 4D seed that chatters in results/gpu-long?
+# pack180: benchmarks.pack_scaling at 1 and 180 agents (~4 min; RESULTS.md §9's missing row).
 # readme: the README's main command on its own (one agent), timed; its run lands in /tmp/res/readme.
 # ttq-ours, ttq-sac, ttq-ppo: issue 11's time to quality (benchmarks/RESULTS.md §8), one trainer
 # each, its three seeds one after another, 90 s of training clock per seed (~6, ~9.5, ~9 min);
@@ -122,6 +123,7 @@ for s in $(cat $S/steps); do
       kamma-gv-cur kamma-gv-q kamma-gv-all ;;
     ttq-ours|ttq-sac|ttq-ppo) step $s python3 -m benchmarks.time_to_quality --trainers ${s#ttq-} \
       --budget-s 90 --json $S/$s.json ;;
+    pack180) step pack180 python3 -m benchmarks.pack_scaling --agents 1 180 --json $S/pack_scaling_180.json ;;
     readme) step readme bash -c "time python3 train.py --algo kamma --curriculum gv --num-envs 256 \
       --no-progress --run-dir $S/readme/run" ;;
     *) echo "$(date -u +%FT%TZ) unknown step $s" >> $S/queue.log ;;
