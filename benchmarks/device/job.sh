@@ -24,7 +24,9 @@
 # dr25i: only its integral program (~6 min; the other ran on 2026-12-22, results/gpu-dr25);
 # drwide: the integral variant trained on 0.5-2.5 m/s commands with twice the episodes (seeds
 # 20-24, ~10 min: does the full size keep the rest of the suite while the wide ramp's low commands
-# are trained? At small size it did not, results/small-cpu-dr-integral-wide-commands); newton: the raw
+# are trained? At small size it did not, results/small-cpu-dr-integral-wide-commands; at full size
+# it did on 4 of 5 seeds, results/gpu-drwide); drwide25: the same on seeds 25-29 (its 10 seeds);
+# newton: the raw
 # rollout at Newton 4/8 against 1/4 with the elliptic cone (envs/PHYSICS.md: equal speeds to 2e-6
 # m/s without sliding), 256, 4,096 and 23,040 envs (the thesis grid's 90 agents x 256; ~2 min);
 # throughput, cone: the trainer at 64 vs 16 updates and the friction cones' cost; diagnosis:
@@ -97,9 +99,10 @@ for s in $(cat $S/steps); do
     ablation-default) grid ablation-default diagnosis --variants project-default-ddpg \
       project-default-no-layernorm project-default-no-q-bound --episodes 10000 ;;
     caps4d) grid caps4d diagnosis --variants project-default-caps3 --episodes 10000 ;;
-    drwide) grid drwide dr-default --variants kamma-gv-dr-integral --episodes 10000 \
+    drwide|drwide25) grid ${s%%:*} dr-default --variants kamma-gv-dr-integral --episodes 10000 \
       --set curriculum.v_low=0.5 --set curriculum.v_high=2.5 --set task.v_cmd_low=0.5 \
-      --set task.v_cmd_high=2.5 --set curriculum.gv_sigma_end=1.0 ;;
+      --set task.v_cmd_high=2.5 --set curriculum.gv_sigma_end=1.0 \
+      $([ ${s%%:*} = drwide25 ] && echo --first-seed 25) ;;
     newton) step newton python3 -m benchmarks.env_throughput --envs 256 4096 23040 --steps 10 --repeats 3 \
       --variants sphere:4:8 sphere:1:4 --json $S/env_newton.json ;;
     throughput) step throughput python3 -m benchmarks.trainer_throughput --envs 256 --updates 64 16 \
