@@ -1,5 +1,6 @@
 """Brax's own SAC and PPO (`brax.training.agents`) on our env through its brax interface, next to
-our DDPG trainer at the same env count, network sizes, batch and update ratio, in one process.
+our trainer (the project default's core) at the same env count, network sizes, batch and update
+ratio, in one process.
 
     python -m benchmarks.brax_baselines --envs 16 --steps 3200 --hidden 32 32   # CPU smoke
     python -m benchmarks.brax_baselines --envs 256 --steps 102400               # GPU
@@ -76,22 +77,27 @@ def main() -> None:
     args = ap.parse_args()
     base = C.override(C.ExperimentConfig(), [f"agent.hidden={args.hidden}",
                                              f"agent.batch_size={args.batch}"])
+    info = device_info()
     ours = trainer_rate(args.envs, args.updates, 1, 20, base)
-    rows = [{"trainer": f"kamma_jax ddpg (updates/step {args.updates})", "envs": args.envs,
-             "env_steps": 20 * args.envs, "wall_s": None,
+    rows = [{"trainer": f"kamma_jax {base.agent.core} (updates/step {args.updates})",
+             "envs": args.envs, "env_steps": 20 * args.envs, "wall_s": None,
              "env_steps_per_s": ours["env_steps_per_s"]}]
-    print(rows[-1], flush=True)
+
+    def record() -> None:
+        """Print the newest row and rewrite the JSON: a run cut off keeps its finished rows."""
+        for r in rows:
+            r["ours_over_this"] = rows[0]["env_steps_per_s"] / r["env_steps_per_s"]
+        print(rows[-1], flush=True)
+        write_json(args.json, {"info": info, "rows": rows})
+
+    record()
     for algo in args.algos:
         rows.append(run_brax(algo, args.envs, args.steps, tuple(args.hidden), args.batch,
                              args.updates))
-        print(rows[-1], flush=True)
-    for r in rows:
-        r["ours_over_this"] = rows[0]["env_steps_per_s"] / r["env_steps_per_s"]
-    info = device_info()
+        record()
     print(f"\n{info['device']} (jax {info['jax']}, commit {info['commit']}, {info['date']})")
     print_table(rows, ["trainer", "envs", "env_steps", "wall_s", "env_steps_per_s",
                        "ours_over_this"])
-    write_json(args.json, {"info": info, "rows": rows})
 
 
 if __name__ == "__main__":
