@@ -6,7 +6,9 @@ training wall-clock time.
     python -m benchmarks.time_to_quality --trainers ours --budget-s 90 --json A.json        # GPU
     python -m benchmarks.time_to_quality --merge A.json B.json C.json --json all.json --png all.png
 
-Trainers (one agent per program, one program per seed, run one after another):
+Trainers (one agent per program, one program per seed, run one after another; `--pack-ours`
+trains our seeds as the agents of one program instead, how the project trains seeds, each seed's
+clock then the pack's, no faster than one agent alone; the JSON is rewritten after each seed):
 
 - `ours`: the project default, i.e. the README command's variant (`train.py --algo kamma
   --curriculum gv --num-envs 256`: KAMMA 4D, GV curriculum, the robust core of
@@ -237,8 +239,11 @@ def evaluate_run(run: Run, score: Callable[[Any], np.ndarray], slots: int) -> np
 # ---------------------------------------------------------------- the trainers
 
 def train_ours(cfg: C.ExperimentConfig, seeds: list[int], new_run: Callable[[int], Run],
-               score_slots: int, ramp: tuple[float, float, int]) -> list[dict[str, Any]]:
-    """Our trainer, one agent per seed; the chunk program is compiled once and reused."""
+               score_slots: int, ramp: tuple[float, float, int], packed: bool,
+               emit: Callable[[list[dict[str, Any]]], None]) -> list[dict[str, Any]]:
+    """Our trainer: one agent per seed, the chunk program compiled once and reused; or, packed,
+    all seeds as agents of one program (each seed's clock is then the pack's). `emit` gets the
+    rows so far after each seed."""
     pack = build_pack(single(cfg))
     trainer = pack.trainer
     spec0 = jax.tree.map(lambda x: x[0], pack.specs)
@@ -248,24 +253,32 @@ def train_ours(cfg: C.ExperimentConfig, seeds: list[int], new_run: Callable[[int
 
     score = ramp_errors(pack.env, act, ramp)
     compiled, compile_s, rows = None, 0.0, []
-    for seed in seeds:
-        run = new_run(seed)
-        specs = stack_specs([AgentSpec.from_config(cfg, seed)])
+    for group in [list(seeds)] if packed else [[s] for s in seeds]:
+        runs = [new_run(seed) for seed in group]
+        specs = stack_specs([AgentSpec.from_config(cfg, seed) for seed in group])
         state = jax.block_until_ready(trainer.init(specs))  # not on the clock
         if compiled is None:
             t0 = time.perf_counter()
             compiled = trainer.run_chunk.lower(state, specs, OURS_CHUNK).compile()
             compile_s = time.perf_counter() - t0
-        run.compile_s = compile_s
-        clock, steps = 0.0, 0
-        while not run.offer(clock, steps, state.agent.shipped_params):
+        clock, steps = 0.0, np.zeros(len(group), np.int64)
+        while True:
+            params = state.agent.shipped_params
+            done = [run.offer(clock, int(steps[i]), jax.tree.map(lambda x, i=i: x[i:i + 1], params))
+                    for i, run in enumerate(runs)]
+            if all(done):
+                break
             t0 = time.perf_counter()
             state, summary = compiled(state, specs)
-            steps = int(jax.device_get(summary["env_steps"])[0])
+            steps = np.asarray(jax.device_get(summary["env_steps"]))
             clock += time.perf_counter() - t0
-        rows.append(run.row(evaluate_run(run, score, score_slots)))
-        print(f"ours seed {seed}: {len(run.times_s)} evaluations, {steps:,} env steps in "
-              f"{clock:.1f} s, tracking error {rows[-1]['tracking_error'][-1]:.4f}", flush=True)
+        for run in runs:
+            run.compile_s = compile_s
+            rows.append(run.row(evaluate_run(run, score, score_slots)))
+            print(f"ours seed {run.seed}: {len(run.times_s)} evaluations, {run.env_steps[-1]:,} "
+                  f"env steps in {clock:.1f} s ({len(group)} agent(s) in the program), tracking "
+                  f"error {rows[-1]['tracking_error'][-1]:.4f}", flush=True)
+            emit(rows)
     return rows
 
 
@@ -328,10 +341,10 @@ def brax_kwargs(settings: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any
 
 
 def train_brax(algo: str, env: Any, settings: dict[str, Any], seeds: list[int],
-               new_run: Callable[[int], Run], score_slots: int,
-               ramp: tuple[float, float, int]) -> list[dict[str, Any]]:
+               new_run: Callable[[int], Run], score_slots: int, ramp: tuple[float, float, int],
+               emit: Callable[[list[dict[str, Any]]], None]) -> list[dict[str, Any]]:
     """Brax SAC or PPO, one train call per seed, stopped when the training clock passes the
-    budget; parameters are snapshotted at brax's epoch ends."""
+    budget; parameters are snapshotted at brax's epoch ends. `emit` as in train_ours."""
     from brax.training import acting
     from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as ppo
@@ -371,6 +384,7 @@ def train_brax(algo: str, env: Any, settings: dict[str, Any], seeds: list[int],
             print(f"brax {algo} seed {seed}: {len(run.times_s)} evaluations, "
                   f"{run.env_steps[-1]:,} env steps in {run.times_s[-1]:.1f} s (+{run.compile_s:.1f} s "
                   f"compile), tracking error {rows[-1]['tracking_error'][-1]:.4f}", flush=True)
+            emit(rows)
     finally:
         spans.close()
     return rows
@@ -478,6 +492,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--budget-s", type=float, default=90.0,
                     help="training clock per trainer per seed")
     ap.add_argument("--eval-every-s", type=float, default=5.0)
+    ap.add_argument("--pack-ours", action="store_true",
+                    help="train our seeds as agents of one program (each seed on its clock)")
     ap.add_argument("--envs", type=int, help="env count of every trainer (default: each its own)")
     ap.add_argument("--config", help="our YAML config (default: the project default, GV)")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
@@ -526,16 +542,22 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
     payload: dict[str, Any] = {"info": device_info(), "args": vars(args),
                                "ramp": list(ramp), "episode_steps": env.robot.episode_steps,
                                **controller_reference(env, ramp), "trainers": {}}
+    def emitter(name: str, settings: dict[str, Any]) -> Callable[[list[dict[str, Any]]], None]:
+        def emit(rows: list[dict[str, Any]]) -> None:  # a cut-off run keeps its finished seeds
+            payload["trainers"][name] = {"settings": settings, "runs": rows}
+            write_json(args.json, summarize(json.loads(json.dumps(payload, default=list))))
+        return emit
+
     for name in args.trainers:
         if name == "ours":
             settings: dict[str, Any] = C.to_dict(cfg)
-            rows = train_ours(cfg, args.seeds, new_run, slots, ramp)
+            train_ours(cfg, args.seeds, new_run, slots, ramp, args.pack_ours,
+                       emitter(name, settings))
         else:
             settings = sac_set if name == "sac" else ppo_set
-            rows = train_brax(name, env, settings, args.seeds, new_run, slots, ramp)
-        payload["trainers"][name] = {"settings": settings, "runs": rows}
+            train_brax(name, env, settings, args.seeds, new_run, slots, ramp,
+                       emitter(name, settings))
     return summarize(json.loads(json.dumps(payload, default=list)))
-
 
 if __name__ == "__main__":
     main()

@@ -118,6 +118,16 @@ def test_time_to_quality_runs_end_to_end(tmp_path):
     assert math.isclose(merged["common_window_s"], res["common_window_s"])
 
 
+def test_time_to_quality_packs_our_seeds_on_one_clock(tmp_path):
+    out = tmp_path / "ttq.json"
+    _run("benchmarks.time_to_quality", "--smoke", "--trainers", "ours", "--pack-ours", "--envs",
+         "4", "--seeds", "20", "21", "--budget-s", "2", "--eval-every-s", "1", "--json", str(out))
+    a, b = json.loads(out.read_text())["trainers"]["ours"]["runs"]
+    assert (a["seed"], b["seed"]) == (20, 21)
+    assert a["times_s"] == b["times_s"] and a["env_steps"] == b["env_steps"]  # one program
+    assert a["tracking_error"][0] != b["tracking_error"][0]  # two agents' own initial actors
+
+
 def test_pack_scaling_runs_end_to_end(tmp_path):
     out = tmp_path / "packs.json"
     stdout = _run("benchmarks.pack_scaling", "--smoke", "--agents", "1", "2", "--envs", "4",

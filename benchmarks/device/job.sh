@@ -54,9 +54,10 @@
 # 4,096 envs (RESULTS.md §3: PPO was cut off on 2026-12-15; a few minutes each).
 # pack180: benchmarks.pack_scaling at 1 and 180 agents (~4 min; RESULTS.md §9's missing row).
 # readme: the README's main command on its own (one agent), timed; its run lands in /tmp/res/readme.
-# ttq-ours, ttq-sac, ttq-ppo: issue 11's time to quality (benchmarks/RESULTS.md §8), one trainer
-# each, its three seeds one after another, 90 s of training clock per seed (~6, ~9.5, ~9 min);
-# merge the three JSON files here with `python -m benchmarks.time_to_quality --merge`.
+# ttq-ours, ttq-sac-SEED, ttq-ppo-SEED: issue 11's time to quality (benchmarks/RESULTS.md §8) at
+# 400 s of training clock per run, past the 10,000-episode default (~346 s alone on an H200):
+# ttq-ours our seeds 20-22 packed in one program (~8 min), ttq-sac-20 … one Brax seed each
+# (~8 min); merge the JSON files here with `python -m benchmarks.time_to_quality --merge`.
 # Shift suites and sim2sim run on the CPU from the policies that come back
 # (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds instead of the grid's own count
 # (e.g. 4d:5). Each step's log and results land in /tmp/res/NAME; queue.log says what started
@@ -126,8 +127,10 @@ for s in $(cat $S/steps); do
     adaptive4d) grid adaptive4d adaptive --variants kamma kamma-sched kamma-early kamma-q kamma-all ;;
     adaptivegv) grid adaptivegv adaptive --variants kamma-gv kamma-gv-sched kamma-gv-early \
       kamma-gv-cur kamma-gv-q kamma-gv-all ;;
-    ttq-ours|ttq-sac|ttq-ppo) step $s python3 -m benchmarks.time_to_quality --trainers ${s#ttq-} \
-      --budget-s 90 --json $S/$s.json ;;
+    ttq-ours) step $s python3 -m benchmarks.time_to_quality --trainers ours --pack-ours \
+      --budget-s 400 --json $S/$s.json ;;
+    ttq-sac-*|ttq-ppo-*) t=${s#ttq-}; step $s python3 -m benchmarks.time_to_quality \
+      --trainers ${t%%-*} --seeds ${t#*-} --budget-s 400 --json $S/$s.json ;;
     brax256) step brax256 python3 -m benchmarks.brax_baselines --envs 256 --steps 102400 \
       --json $S/brax_baselines_256.json ;;
     brax4096) step brax4096 python3 -m benchmarks.brax_baselines --envs 4096 --steps 409600 \
