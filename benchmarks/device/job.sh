@@ -51,7 +51,7 @@
 # caps4d: KAMMA 4D on the project default with CAPS temporal weight 3, 10 seeds at 10,000
 # episodes (10 agents, ~11 min): does it stop the 4D seed that chatters in results/gpu-long?
 # brax256, brax4096: benchmarks.brax_baselines (ours, Brax SAC and PPO in one process) at 256 and
-# 4,096 envs (RESULTS.md §3: PPO was cut off on 2026-12-15; a few minutes each).
+# 4,096 envs (RESULTS.md §3: PPO was cut off on 2026-12-15, so it runs first now; a few minutes each).
 # pack180: benchmarks.pack_scaling at 1 and 180 agents (~4 min; RESULTS.md §9's missing row).
 # readme: the README's main command on its own (one agent), timed; its run lands in /tmp/res/readme.
 # ttq-ours, ttq-sac-SEED, ttq-ppo-SEED: issue 11's time to quality (benchmarks/RESULTS.md §8) at
@@ -131,9 +131,9 @@ for s in $(cat $S/steps); do
       --budget-s 400 --json $S/$s.json ;;
     ttq-sac-*|ttq-ppo-*) t=${s#ttq-}; step $s python3 -m benchmarks.time_to_quality \
       --trainers ${t%%-*} --seeds ${t#*-} --budget-s 400 --json $S/$s.json ;;
-    brax256) step brax256 python3 -m benchmarks.brax_baselines --envs 256 --steps 102400 \
+    brax256) step brax256 python3 -m benchmarks.brax_baselines --envs 256 --steps 102400 --algos ppo sac \
       --json $S/brax_baselines_256.json ;;
-    brax4096) step brax4096 python3 -m benchmarks.brax_baselines --envs 4096 --steps 409600 \
+    brax4096) step brax4096 python3 -m benchmarks.brax_baselines --envs 4096 --steps 409600 --algos ppo sac \
       --json $S/brax_baselines_4096.json ;;
     pack180) step pack180 python3 -m benchmarks.pack_scaling --agents 1 180 --json $S/pack_scaling_180.json ;;
     readme) step readme bash -c "time python3 train.py --algo kamma --curriculum gv --num-envs 256 \
