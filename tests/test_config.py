@@ -213,7 +213,7 @@ def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
                                                     ["default-gv-dr", "default-gv-dr-caps3",
                                                      "default-gv-dr-spatial"]]),
                               ("anneal", 3 * 10, []), ("smooth", 4 * 10, []),
-                              ("smooth-q", 2 * 5, [])):
+                              ("smooth-q", 2 * 5, []), ("bd-replay", 3 * 10, [])):
         grid = load_grid(name)
         groups = packs(grid, None)
         assert len(groups) == 1 + len(own) and groups[1:] == own, name

@@ -52,6 +52,8 @@
 # episodes (10 agents, ~11 min): does it stop the 4D seed that chatters in results/gpu-long?
 # brax256, brax4096: benchmarks.brax_baselines (ours, Brax SAC and PPO in one process) at 256 and
 # 4,096 envs (RESULTS.md §3: PPO was cut off on 2026-12-15, so it runs first now; a few minutes each).
+# bdreplay: configs/grids/bd-replay.yaml, KAMMA-BD with 1 M, 200 k and 10 k replay (30 agents,
+# ~10 min): does dropping the early, expert-era transitions end its late rise between the modes?
 # pack180: benchmarks.pack_scaling at 1 and 180 agents (~4 min; RESULTS.md §9's missing row).
 # readme: the README's main command on its own (one agent), timed; its run lands in /tmp/res/readme.
 # ttq-ours, ttq-sac-SEED, ttq-ppo-SEED: issue 11's time to quality (benchmarks/RESULTS.md §8) at
@@ -101,6 +103,7 @@ for s in $(cat $S/steps); do
     long) grid long diagnosis --variants project-default project-default-gv --episodes 10000 ;;
     ablation-default) grid ablation-default diagnosis --variants project-default-ddpg \
       project-default-no-layernorm project-default-no-q-bound --episodes 10000 ;;
+    bdreplay) grid bdreplay bd-replay ;;
     caps4d) grid caps4d diagnosis --variants project-default-caps3 --episodes 10000 ;;
     drwide|drwide25) grid ${s%%:*} dr-default --variants kamma-gv-dr-integral --episodes 10000 \
       --set curriculum.v_low=0.5 --set curriculum.v_high=2.5 --set task.v_cmd_low=0.5 \
