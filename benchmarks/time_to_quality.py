@@ -240,7 +240,7 @@ def evaluate_run(run: Run, score: Callable[[Any], np.ndarray], slots: int) -> np
 
 def train_ours(cfg: C.ExperimentConfig, seeds: list[int], new_run: Callable[[int], Run],
                score_slots: int, ramp: tuple[float, float, int], packed: bool,
-               emit: Callable[[list[dict[str, Any]]], None]) -> list[dict[str, Any]]:
+               emit: Callable[[list[dict[str, Any]]], None]) -> None:
     """Our trainer: one agent per seed, the chunk program compiled once and reused; or, packed,
     all seeds as agents of one program (each seed's clock is then the pack's). `emit` gets the
     rows so far after each seed."""
@@ -279,7 +279,6 @@ def train_ours(cfg: C.ExperimentConfig, seeds: list[int], new_run: Callable[[int
                   f"env steps in {clock:.1f} s ({len(group)} agent(s) in the program), tracking "
                   f"error {rows[-1]['tracking_error'][-1]:.4f}", flush=True)
             emit(rows)
-    return rows
 
 
 class _Budget(Exception):
@@ -342,7 +341,7 @@ def brax_kwargs(settings: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any
 
 def train_brax(algo: str, env: Any, settings: dict[str, Any], seeds: list[int],
                new_run: Callable[[int], Run], score_slots: int, ramp: tuple[float, float, int],
-               emit: Callable[[list[dict[str, Any]]], None]) -> list[dict[str, Any]]:
+               emit: Callable[[list[dict[str, Any]]], None]) -> None:
     """Brax SAC or PPO, one train call per seed, stopped when the training clock passes the
     budget; parameters are snapshotted at brax's epoch ends. `emit` as in train_ours."""
     from brax.training import acting
@@ -387,7 +386,6 @@ def train_brax(algo: str, env: Any, settings: dict[str, Any], seeds: list[int],
             emit(rows)
     finally:
         spans.close()
-    return rows
 
 
 # ---------------------------------------------------------------- output
@@ -493,7 +491,7 @@ def main(argv: list[str] | None = None) -> None:
                     help="training clock per trainer per seed")
     ap.add_argument("--eval-every-s", type=float, default=5.0)
     ap.add_argument("--pack-ours", action="store_true",
-                    help="train our seeds as agents of one program (each seed on its clock)")
+                    help="train our seeds as agents of one program (each seed timed on the pack's clock)")
     ap.add_argument("--envs", type=int, help="env count of every trainer (default: each its own)")
     ap.add_argument("--config", help="our YAML config (default: the project default, GV)")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
@@ -542,10 +540,14 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
     payload: dict[str, Any] = {"info": device_info(), "args": vars(args),
                                "ramp": list(ramp), "episode_steps": env.robot.episode_steps,
                                **controller_reference(env, ramp), "trainers": {}}
+
+    def summarized() -> dict[str, Any]:  # a JSON-clean copy with the metrics
+        return summarize(json.loads(json.dumps(payload, default=list)))
+
     def emitter(name: str, settings: dict[str, Any]) -> Callable[[list[dict[str, Any]]], None]:
         def emit(rows: list[dict[str, Any]]) -> None:  # a cut-off run keeps its finished seeds
             payload["trainers"][name] = {"settings": settings, "runs": rows}
-            write_json(args.json, summarize(json.loads(json.dumps(payload, default=list))))
+            write_json(args.json, summarized())
         return emit
 
     for name in args.trainers:
@@ -557,7 +559,8 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
             settings = sac_set if name == "sac" else ppo_set
             train_brax(name, env, settings, args.seeds, new_run, slots, ramp,
                        emitter(name, settings))
-    return summarize(json.loads(json.dumps(payload, default=list)))
+    return summarized()
+
 
 if __name__ == "__main__":
     main()
