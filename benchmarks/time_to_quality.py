@@ -194,14 +194,15 @@ class Run:
     compile_s: float = 0.0
     next_s: float = 0.0
 
-    def offer(self, clock_s: float, env_steps: int, params: Any) -> bool:
-        """Keep a host copy of the parameters at 0 s, whenever the clock has passed the next
-        multiple of `every_s`, and at the end; True once the budget is spent (stop now)."""
+    def offer(self, clock_s: float, env_steps: int, params: Callable[[], Any]) -> bool:
+        """Keep a host copy of the parameters (`params()`, read only when a snapshot is due) at
+        0 s, whenever the clock has passed the next multiple of `every_s`, and at the end; True
+        once the budget is spent (stop now)."""
         done = clock_s >= self.budget_s
         if clock_s >= self.next_s or done:
             self.times_s.append(float(clock_s))
             self.env_steps.append(int(env_steps))
-            self.params.append(jax.device_get(params))
+            self.params.append(jax.device_get(params()))
             self.next_s = (math.floor(clock_s / self.every_s) + 1) * self.every_s
         return done
 
@@ -264,7 +265,8 @@ def train_ours(cfg: C.ExperimentConfig, seeds: list[int], new_run: Callable[[int
         clock, steps = 0.0, np.zeros(len(group), np.int64)
         while True:
             params = state.agent.shipped_params
-            done = [run.offer(clock, int(steps[i]), jax.tree.map(lambda x, i=i: x[i:i + 1], params))
+            done = [run.offer(clock, int(steps[i]),
+                              lambda i=i, p=params: jax.tree.map(lambda x: x[i:i + 1], p))
                     for i, run in enumerate(runs)]
             if all(done):
                 break
@@ -307,7 +309,7 @@ class _BraxClock:
         compile_s = self.spans.seconds(self.start, now)
         self.run.compile_s = compile_s
         clock = float(metrics.get("training/walltime", 0.0)) - compile_s
-        if self.run.offer(max(clock, 0.0), step, self.pending):
+        if self.run.offer(max(clock, 0.0), step, lambda: self.pending):
             raise _Budget
 
 

@@ -73,9 +73,16 @@ def test_summarize_uses_the_common_window_of_all_runs():
 def test_snapshots_at_zero_every_period_and_at_the_budget():
     run = Run(seed=0, every_s=2.0, budget_s=5.0)
     clocks = [0.0, 0.7, 2.1, 2.5, 4.4, 5.3]
-    stops = [run.offer(c, int(10 * c), np.float32(c)) for c in clocks]
+    read: list[float] = []
+
+    def params(c: float) -> np.float32:
+        read.append(c)
+        return np.float32(c)
+
+    stops = [run.offer(c, int(10 * c), lambda c=c: params(c)) for c in clocks]
     assert stops == [False] * 5 + [True]
     assert run.times_s == [0.0, 2.1, 4.4, 5.3]
+    assert read == run.times_s  # the parameters are read only when a snapshot is due
     assert run.params == [np.float32(c) for c in run.times_s]
 
 
