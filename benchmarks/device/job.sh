@@ -38,7 +38,11 @@
 # nstep3, batch2048: the rows with other array shapes; fine: the project default (fine inputs and
 # CAPS temporal) KAMMA 4D and KAMMA-GV at 64 updates (10 seeds each) beside default-upd64 without
 # either (25 agents, two programs);
-# adaptive4d, adaptivegv: issue 13's adaptive grid (configs/grids/adaptive.yaml) in its two packs.
+# adaptive4d, adaptivegv: issue 13's adaptive grid (configs/grids/adaptive.yaml) in its two packs
+# (50 and 60 agents, ~17-23 min each: more than one call); adaptive4d-a/-b, adaptivegv-a/-b: the
+# same in halves of 20-30 agents (~8-12 min each, one call; merge: python -m kamma_jax.merge adaptive --out DIR PARTS):
+# -a the clock, the triggered schedule and the clock or sooner; -b the Q-filter, all combined (and
+# GV's triggered curriculum).
 # il: KAMMA-IL on the project default with and without the pre-activation penalty (10 agents,
 # ~6 min: does the penalty cap its torque at ~2.5 N·m? results/tuned).
 # integral: the project default's KAMMA 4D and KAMMA-GV with the error integrals as inputs, 10
@@ -130,6 +134,10 @@ for s in $(cat $S/steps); do
     adaptive4d) grid adaptive4d adaptive --variants kamma kamma-sched kamma-early kamma-q kamma-all ;;
     adaptivegv) grid adaptivegv adaptive --variants kamma-gv kamma-gv-sched kamma-gv-early \
       kamma-gv-cur kamma-gv-q kamma-gv-all ;;
+    adaptive4d-a) grid adaptive4d-a adaptive --variants kamma kamma-sched kamma-early ;;
+    adaptive4d-b) grid adaptive4d-b adaptive --variants kamma-q kamma-all ;;
+    adaptivegv-a) grid adaptivegv-a adaptive --variants kamma-gv kamma-gv-sched kamma-gv-early ;;
+    adaptivegv-b) grid adaptivegv-b adaptive --variants kamma-gv-cur kamma-gv-q kamma-gv-all ;;
     ttq-ours) step $s python3 -m benchmarks.time_to_quality --trainers ours --pack-ours \
       --budget-s 400 --json $S/$s.json ;;
     ttq-sac-*|ttq-ppo-*) t=${s#ttq-}; step $s python3 -m benchmarks.time_to_quality \
