@@ -30,7 +30,9 @@ if not hasattr(jax, "device_put_replicated"):
 
 def run_brax(algo: str, envs: int, steps: int, hidden: tuple[int, ...], batch: int,
              updates: int) -> dict:
-    """Train with brax; env steps/s is measured between the first and the last evaluation."""
+    """Train with brax; env steps/s is measured between the second and the last evaluation (the
+    first epoch compiles), and `startup_s` is the rest of the wall time: what the run took beyond
+    its steady rate (compile, prefill, the evaluations' own first compile)."""
     from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as ppo
     from brax.training.agents.sac import networks as sac_networks
@@ -60,8 +62,9 @@ def run_brax(algo: str, envs: int, steps: int, hidden: tuple[int, ...], batch: i
                   num_eval_envs=16)
     wall = time.perf_counter() - t0
     (t_a, s_a), (t_b, s_b) = marks[1], marks[-1]
+    rate = (s_b - s_a) / (t_b - t_a) if t_b > t_a else float("nan")
     return {"trainer": f"brax {algo}", "envs": envs, "env_steps": steps, "wall_s": wall,
-            "env_steps_per_s": (s_b - s_a) / (t_b - t_a) if t_b > t_a else float("nan")}
+            "startup_s": wall - s_b / rate, "env_steps_per_s": rate}
 
 
 def main() -> None:
@@ -81,7 +84,7 @@ def main() -> None:
     ours = trainer_rate(args.envs, args.updates, 1, 20, base)
     rows = [{"trainer": f"kamma_jax {base.agent.core} (updates/step {args.updates})",
              "envs": args.envs, "env_steps": 20 * args.envs, "wall_s": None,
-             "env_steps_per_s": ours["env_steps_per_s"]}]
+             "startup_s": ours["compile_s"], "env_steps_per_s": ours["env_steps_per_s"]}]
 
     def record() -> None:
         """Print the newest row and rewrite the JSON: a run cut off keeps its finished rows."""
@@ -96,7 +99,7 @@ def main() -> None:
                              args.updates))
         record()
     print(f"\n{info['device']} (jax {info['jax']}, commit {info['commit']}, {info['date']})")
-    print_table(rows, ["trainer", "envs", "env_steps", "wall_s", "env_steps_per_s",
+    print_table(rows, ["trainer", "envs", "env_steps", "wall_s", "startup_s", "env_steps_per_s",
                        "ours_over_this"])
 
 
