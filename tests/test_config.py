@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 import train
 from kamma_jax import config as C
@@ -148,7 +149,23 @@ def test_dr_presets_cover_the_robustness_suite():
         for name, (lo, hi) in lo_hi.items():
             rng = getattr(r, name)
             assert rng[0] <= lo and rng[1] >= hi, (f.name, name)
-        assert C.load(f).train.episodes == 5000, f.name  # as results/dr-default measured them
+        # As they were measured: results/dr-default at 5,000, the wide one results/gpu-drwide25.
+        assert C.load(f).train.episodes == (10000 if f.stem == "kamma-gv-wide" else 5000), f.name
+
+
+def test_the_wide_dr_preset_is_what_the_drwide_runs_trained():
+    """configs/dr/kamma-gv-wide.yaml claims results/gpu-drwide and gpu-drwide25's numbers: it
+    must be the config they stored (under the dr-default grid's checkpoint settings)."""
+    from kamma_jax.merge import config_mismatch
+    preset = C.load(ROOT / "configs/dr/kamma-gv-wide.yaml")
+    assert (preset.task.obs_error_integral, preset.curriculum.v_low, preset.curriculum.v_high,
+            preset.curriculum.gv_sigma_end) == (True, 0.5, 2.5, 1.0)
+    wanted = C.override(preset, ["train.checkpoint_every=1000000", "train.checkpoint_replay=false"])
+    for part in ("gpu-drwide", "gpu-drwide25"):
+        f = ROOT / "results" / part / "runs/pack0-kamma-gv-dr-integral/config.yaml"
+        assert config_mismatch(yaml.safe_load(f.read_text()), wanted, set()) == "", part
+    narrow = C.load(ROOT / "configs/dr/kamma-gv.yaml")
+    assert "differs in" in config_mismatch(C.to_dict(narrow), wanted, set())
 
 
 def test_grid_entries_carry_their_own_overrides_and_seed_counts():
