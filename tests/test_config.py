@@ -160,7 +160,8 @@ def test_the_wide_dr_preset_is_what_the_drwide_runs_trained():
     preset = C.load(ROOT / "configs/dr/kamma-gv-wide.yaml")
     assert (preset.task.obs_error_integral, preset.curriculum.v_low, preset.curriculum.v_high,
             preset.curriculum.gv_sigma_end) == (True, 0.5, 2.5, 1.0)
-    wanted = C.override(preset, ["train.checkpoint_every=1000000", "train.checkpoint_replay=false"])
+    grid_set = yaml.safe_load((ROOT / "configs/grids/dr-default.yaml").read_text())["set"]
+    wanted = C.override(preset, grid_set)
     for part in ("gpu-drwide", "gpu-drwide25"):
         f = ROOT / "results" / part / "runs/pack0-kamma-gv-dr-integral/config.yaml"
         assert config_mismatch(yaml.safe_load(f.read_text()), wanted, set()) == "", part

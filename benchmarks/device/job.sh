@@ -40,9 +40,9 @@
 # either (25 agents, two programs);
 # adaptive4d, adaptivegv: issue 13's adaptive grid (configs/grids/adaptive.yaml) in its two packs
 # (50 and 60 agents, ~17-23 min each: more than one call); adaptive4d-a/-b, adaptivegv-a/-b: the
-# same in halves of 20-30 agents (~8-12 min each, one call; merge: python -m kamma_jax.merge adaptive --out DIR PARTS):
-# -a the clock, the triggered schedule and the clock or sooner; -b the Q-filter, all combined (and
-# GV's triggered curriculum).
+# same in halves of 20-30 agents (~8-12 min each, one call; join them with
+# python -m kamma_jax.merge adaptive --out DIR PARTS): -a the clock, the triggered schedule and
+# the clock or sooner; -b the Q-filter, all combined (and GV's triggered curriculum).
 # il: KAMMA-IL on the project default with and without the pre-activation penalty (10 agents,
 # ~6 min: does the penalty cap its torque at ~2.5 N·m? results/tuned).
 # integral: the project default's KAMMA 4D and KAMMA-GV with the error integrals as inputs, 10

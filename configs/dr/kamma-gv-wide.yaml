@@ -3,8 +3,8 @@
 # widening to sigma 1.0) for the project default's 10,000 episodes: the preset that is at or below
 # the Controller on average under every shift of the robustness suite at 10 seeds, the wide ramp
 # included (0.947-0.970x; 9/10 seeds in every row: results/gpu-drwide25). Against
-# configs/dr/kamma-gv.yaml it is rougher (smoothness median 0.035 against 0.017 N²m²; Controller 0.015) and takes twice the
-# training.
+# configs/dr/kamma-gv.yaml it is rougher (smoothness median 0.035 against 0.017 N²m²; Controller
+# 0.015) and takes twice the training.
 name: kamma-gv-dr-wide
 description: KAMMA 4D, GV curriculum, replay 1000000, domain randomisation, error integrals, 0.5-2.5 m/s commands
 task: {action_dim: 4, obs_error_integral: true, v_cmd_low: 0.5, v_cmd_high: 2.5}
