@@ -74,6 +74,10 @@ S=/tmp/res; mkdir -p $S
 step() { local name=$1; shift; echo "$(date -u +%FT%TZ) start $name" >> $S/queue.log
   "$@" > $S/$name.log 2>&1; echo "$(date -u +%FT%TZ) end $name rc=$?" >> $S/queue.log; }
 grid() { local name=$1; shift; step "$name" python3 -m kamma_jax.grid "$@" --out $S/$name --no-progress $SEEDS; }
+declare -A ADAPTIVE=([adaptive4d-a]="kamma kamma-sched kamma-early" [adaptive4d-b]="kamma-q kamma-all"
+  [adaptivegv-a]="kamma-gv kamma-gv-sched kamma-gv-early" [adaptivegv-b]="kamma-gv-cur kamma-gv-q kamma-gv-all")
+ADAPTIVE[adaptive4d]="${ADAPTIVE[adaptive4d-a]} ${ADAPTIVE[adaptive4d-b]}"
+ADAPTIVE[adaptivegv]="${ADAPTIVE[adaptivegv-a]} ${ADAPTIVE[adaptivegv-b]}"
 nvidia-smi --query-gpu=name,memory.total --format=csv > $S/gpu.txt
 for s in $(cat $S/steps); do
   SEEDS=; [[ $s == *:* ]] && SEEDS="--seeds ${s#*:}"
@@ -131,13 +135,8 @@ for s in $(cat $S/steps); do
     batch2048) grid batch2048 diagnosis --variants default-batch2048 ;;
     noise) grid noise diagnosis --variants default default-noise0.2 default-noise-per-env ;;
     fine) grid fine diagnosis --variants default-upd64 project-default project-default-gv ;;
-    adaptive4d) grid adaptive4d adaptive --variants kamma kamma-sched kamma-early kamma-q kamma-all ;;
-    adaptivegv) grid adaptivegv adaptive --variants kamma-gv kamma-gv-sched kamma-gv-early \
-      kamma-gv-cur kamma-gv-q kamma-gv-all ;;
-    adaptive4d-a) grid adaptive4d-a adaptive --variants kamma kamma-sched kamma-early ;;
-    adaptive4d-b) grid adaptive4d-b adaptive --variants kamma-q kamma-all ;;
-    adaptivegv-a) grid adaptivegv-a adaptive --variants kamma-gv kamma-gv-sched kamma-gv-early ;;
-    adaptivegv-b) grid adaptivegv-b adaptive --variants kamma-gv-cur kamma-gv-q kamma-gv-all ;;
+    adaptive4d|adaptivegv|adaptive4d-a|adaptive4d-b|adaptivegv-a|adaptivegv-b)
+      grid ${s%%:*} adaptive --variants ${ADAPTIVE[${s%%:*}]} ;;
     ttq-ours) step $s python3 -m benchmarks.time_to_quality --trainers ours --pack-ours \
       --budget-s 400 --json $S/$s.json ;;
     ttq-sac-*|ttq-ppo-*) t=${s#ttq-}; step $s python3 -m benchmarks.time_to_quality \
