@@ -4,7 +4,7 @@
 # schedule (-sched), the clock or sooner once the learner beats the Controller (-early:
 # schedule.trigger=earliest), the performance-triggered curriculum (-cur, GV only), the
 # Q-filtered expert (-q, KAMMA-Q) and all of them combined (-all). Every variant runs 16 probe pairs (probe.envs
-# fixes array shapes), so all 90 agents share one compiled program; the clock variants' probes
+# fixes array shapes), so all 110 agents share one compiled program; the clock variants' probes
 # only record the learner-vs-Controller comparison and hand-over episodes beside them.
 name: adaptive
 seeds: 10
