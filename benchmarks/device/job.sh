@@ -63,7 +63,8 @@
 # ttq-ours, ttq-sac-SEED, ttq-ppo-SEED: issue 11's time to quality (benchmarks/RESULTS.md §8) at
 # 400 s of training clock per run, past the 10,000-episode default (~346 s alone on an H200):
 # ttq-ours our seeds 20-22 packed in one program (~8 min), ttq-sac-20 … one Brax seed each
-# (~8 min); merge the JSON files here with `python -m benchmarks.time_to_quality --merge`.
+# (~8 min); a ttq step NAME:N trains N s of clock instead (ttq-ours:300: when less device time is
+# left); merge the JSON files here with `python -m benchmarks.time_to_quality --merge`.
 # Shift suites and sim2sim run on the CPU from the policies that come back
 # (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds instead of the grid's own count
 # (e.g. 4d:5). Each step's log and results land in /tmp/res/NAME; queue.log says what started
@@ -73,6 +74,7 @@ export PYTHONPATH=/tmp/site:. PYTHONUNBUFFERED=1
 S=/tmp/res; mkdir -p $S
 step() { local name=$1; shift; echo "$(date -u +%FT%TZ) start $name" >> $S/queue.log
   "$@" > $S/$name.log 2>&1; echo "$(date -u +%FT%TZ) end $name rc=$?" >> $S/queue.log; }
+ttq_budget() { [[ $1 == *:* ]] && echo ${1#*:} || echo 400; }
 grid() { local name=$1; shift; step "$name" python3 -m kamma_jax.grid "$@" --out $S/$name --no-progress $SEEDS; }
 declare -A ADAPTIVE=([adaptive4d-a]="kamma kamma-sched kamma-early" [adaptive4d-b]="kamma-q kamma-all"
   [adaptivegv-a]="kamma-gv kamma-gv-sched kamma-gv-early" [adaptivegv-b]="kamma-gv-cur kamma-gv-q kamma-gv-all")
@@ -137,10 +139,10 @@ for s in $(cat $S/steps); do
     fine) grid fine diagnosis --variants default-upd64 project-default project-default-gv ;;
     adaptive4d|adaptivegv|adaptive4d-a|adaptive4d-b|adaptivegv-a|adaptivegv-b)
       grid ${s%%:*} adaptive --variants ${ADAPTIVE[${s%%:*}]} ;;
-    ttq-ours) step $s python3 -m benchmarks.time_to_quality --trainers ours --pack-ours \
-      --budget-s 400 --json $S/$s.json ;;
-    ttq-sac-*|ttq-ppo-*) t=${s#ttq-}; step $s python3 -m benchmarks.time_to_quality \
-      --trainers ${t%%-*} --seeds ${t#*-} --budget-s 400 --json $S/$s.json ;;
+    ttq-ours) step ${s%%:*} python3 -m benchmarks.time_to_quality --trainers ours --pack-ours \
+      --budget-s $(ttq_budget $s) --json $S/${s%%:*}.json ;;
+    ttq-sac-*|ttq-ppo-*) t=${s%%:*}; t=${t#ttq-}; step ${s%%:*} python3 -m benchmarks.time_to_quality \
+      --trainers ${t%%-*} --seeds ${t#*-} --budget-s $(ttq_budget $s) --json $S/${s%%:*}.json ;;
     brax256) step brax256 python3 -m benchmarks.brax_baselines --envs 256 --steps 102400 --algos ppo sac \
       --json $S/brax_baselines_256.json ;;
     brax4096) step brax4096 python3 -m benchmarks.brax_baselines --envs 4096 --steps 409600 --algos ppo sac \
