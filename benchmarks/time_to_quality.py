@@ -111,8 +111,10 @@ SMOKE_PPO = {"num_minibatches": 2, "unroll_length": 5, "num_updates_per_batch": 
              "network.policy_hidden_layer_sizes": (16, 16),
              "network.value_hidden_layer_sizes": (16, 16)}
 SMOKE_RAMP = (1.0, 2.0, 5)
+SMOKE_ENVS = 4
 """--smoke: with SMOKE_CONFIG (ours) and SMOKE_SAC / SMOKE_PPO: tiny networks and batches, 20-step
-episodes, a 5-command ramp (a CPU check; learns nothing)."""
+episodes, a 5-command ramp and SMOKE_ENVS envs for every trainer unless --envs says otherwise (a
+CPU check; learns nothing; PPO's own 8,192 envs in one vmap would stall a CPU, RESULTS.md §11)."""
 
 
 # ---------------------------------------------------------------- metrics (pure numpy)
@@ -494,7 +496,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--eval-every-s", type=float, default=5.0)
     ap.add_argument("--pack-ours", action="store_true",
                     help="train our seeds as agents of one program (each seed timed on the pack's clock)")
-    ap.add_argument("--envs", type=int, help="env count of every trainer (default: each its own)")
+    ap.add_argument("--envs", type=int,
+                    help="env count of every trainer (default: each its own; with --smoke 4)")
     ap.add_argument("--config", help="our YAML config (default: the project default, GV)")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="override a field of our config")
@@ -503,7 +506,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--ppo", action="append", default=[], metavar="KEY=VALUE",
                     help="override a ppo.train argument or network.FIELD")
     ap.add_argument("--smoke", action="store_true",
-                    help="tiny networks, batches, episodes and ramp for a CPU check")
+                    help="tiny networks, batches, episodes, ramp and env counts for a CPU check")
     ap.add_argument("--merge", nargs="+", metavar="JSON", help="combine earlier outputs instead")
     ap.add_argument("--json")
     ap.add_argument("--png")
@@ -523,15 +526,16 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
     """Train every requested trainer for every seed and score the snapshots."""
     base = C.load(args.config) if args.config else C.override(C.ExperimentConfig(),
                                                                ["curriculum.kind=gv"])
+    envs = args.envs or (SMOKE_ENVS if args.smoke else None)
     sets = (SMOKE_CONFIG if args.smoke else []) + (
-        [f"train.num_envs={args.envs}"] if args.envs else []) + args.set
+        [f"train.num_envs={envs}"] if envs else []) + args.set
     cfg = C.override(base, sets)
     ramp = SMOKE_RAMP if args.smoke else RAMP
     env = make_env(cfg)
     sac_set = SAC | (SMOKE_SAC if args.smoke else {}) | parse_sets(args.sac)
     ppo_set = PPO | (SMOKE_PPO if args.smoke else {}) | parse_sets(args.ppo)
-    if args.envs:
-        sac_set["num_envs"] = ppo_set["num_envs"] = args.envs
+    if envs:
+        sac_set["num_envs"] = ppo_set["num_envs"] = envs
     if args.smoke:
         ppo_set["batch_size"] = ppo_set["num_envs"]
     slots = int(args.budget_s // args.eval_every_s) + 2

@@ -103,12 +103,16 @@ def _run(module: str, *args: str) -> str:
 
 def test_time_to_quality_runs_end_to_end(tmp_path):
     out, png = tmp_path / "ttq.json", tmp_path / "ttq.png"
-    stdout = _run("benchmarks.time_to_quality", "--smoke", "--envs", "4", "--seeds", "20",
+    # no --envs: the smoke run shrinks every trainer's env count itself (PPO's own is 8,192)
+    stdout = _run("benchmarks.time_to_quality", "--smoke", "--seeds", "20",
                   "--budget-s", "2", "--eval-every-s", "1", "--json", str(out), "--png", str(png))
     assert "time to Controller s" in stdout
     res = json.loads(out.read_text())
     assert png.stat().st_size > 0
     assert set(res["trainers"]) == {"ours", "sac", "ppo"}
+    settings = {n: t["settings"] for n, t in res["trainers"].items()}
+    assert settings["ours"]["train"]["num_envs"] == 4
+    assert settings["sac"]["num_envs"] == settings["ppo"]["num_envs"] == 4
     assert res["ramp"] == [1.0, 2.0, 5] and 0 < res["controller_tracking_error"] < 2
     for name, t in res["trainers"].items():
         assert {"settings", "runs", "summary"} <= set(t), name
