@@ -155,13 +155,15 @@ def test_dr_presets_cover_the_robustness_suite():
 
 def test_the_wide_dr_preset_is_what_the_drwide_runs_trained():
     """configs/dr/kamma-gv-wide.yaml claims results/gpu-drwide and gpu-drwide25's numbers: it
-    must be the config they stored (under the dr-default grid's checkpoint settings)."""
+    must be the config they stored, and the dr-default grid's kamma-gv-dr-wide row (the preset
+    under the grid's checkpoint settings) must train it again."""
+    from kamma_jax.grid import load_grid
     from kamma_jax.merge import config_mismatch
     preset = C.load(ROOT / "configs/dr/kamma-gv-wide.yaml")
     assert (preset.task.obs_error_integral, preset.curriculum.v_low, preset.curriculum.v_high,
             preset.curriculum.gv_sigma_end) == (True, 0.5, 2.5, 1.0)
-    grid_set = yaml.safe_load((ROOT / "configs/grids/dr-default.yaml").read_text())["set"]
-    wanted = C.override(preset, grid_set)
+    wanted = load_grid("dr-default", only=["kamma-gv-dr-wide"]).variants["kamma-gv-dr-wide"]
+    assert C.differing_fields(preset, wanted) == ["train.checkpoint_every", "train.checkpoint_replay"]
     for part in ("gpu-drwide", "gpu-drwide25"):
         f = ROOT / "results" / part / "runs/pack0-kamma-gv-dr-integral/config.yaml"
         assert config_mismatch(yaml.safe_load(f.read_text()), wanted, set()) == "", part

@@ -25,7 +25,9 @@
 # drwide: the integral variant trained on 0.5-2.5 m/s commands with twice the episodes (seeds
 # 20-24, ~10 min: does the full size keep the rest of the suite while the wide ramp's low commands
 # are trained? At small size it did not, results/small-cpu-dr-integral-wide-commands; at full size
-# it did on 4 of 5 seeds, results/gpu-drwide); drwide25: the same on seeds 25-29 (its 10 seeds);
+# it did on 4 of 5 seeds, results/gpu-drwide); drwide25: the same on seeds 25-29 (its 10 seeds).
+# Both ran as kamma-gv-dr-integral with --episodes and --set; the grid's kamma-gv-dr-wide row
+# (configs/dr/kamma-gv-wide.yaml) is that config, so the steps now name it;
 # newton: the raw
 # rollout at Newton 4/8 against 1/4 with the elliptic cone (envs/PHYSICS.md: equal speeds to 2e-6
 # m/s without sliding), 256, 4,096 and 23,040 envs (the thesis grid's 90 agents x 256; ~2 min);
@@ -104,7 +106,7 @@ for s in $(cat $S/steps); do
     dr4d) grid dr4d dr --variants kamma-dr ;;
     noise4d) grid noise4d dr --variants kamma-noise-dr kamma-noise-dr-asym ;;
     dr4d2x) grid dr4d2x dr --variants kamma-dr --episodes 10000 ;;
-    drdefault) grid drdefault dr-default ;;
+    drdefault) grid drdefault dr-default --variants kamma-gv-dr kamma-dr kamma-gv-dr-integral ;;
     drintegral) grid drintegral dr-default --variants kamma-gv-dr-integral ;;
     dr25) grid dr25 dr-default --variants kamma-gv-dr kamma-gv-dr-integral --first-seed 25 ;;
     dr25i) grid dr25i dr-default --variants kamma-gv-dr-integral --first-seed 25 ;;
@@ -115,9 +117,7 @@ for s in $(cat $S/steps); do
       project-default-no-layernorm project-default-no-q-bound --episodes 10000 ;;
     bdreplay) grid bdreplay bd-replay ;;
     caps4d) grid caps4d diagnosis --variants project-default-caps3 --episodes 10000 ;;
-    drwide|drwide25) grid ${s%%:*} dr-default --variants kamma-gv-dr-integral --episodes 10000 \
-      --set curriculum.v_low=0.5 --set curriculum.v_high=2.5 --set task.v_cmd_low=0.5 \
-      --set task.v_cmd_high=2.5 --set curriculum.gv_sigma_end=1.0 \
+    drwide|drwide25) grid ${s%%:*} dr-default --variants kamma-gv-dr-wide \
       $([ ${s%%:*} = drwide25 ] && echo --first-seed 25) ;;
     newton) step newton python3 -m benchmarks.env_throughput --envs 256 4096 23040 --steps 10 --repeats 3 \
       --variants sphere:4:8 sphere:1:4 --json $S/env_newton.json ;;

@@ -20,5 +20,9 @@ variants:
     config: configs/dr/kamma-gv.yaml
     set:
       - task.obs_error_integral=true
+  # The wide DR preset (issue 12): the integral variant on 0.5-2.5 m/s commands for 10,000
+  # episodes, as results/gpu-drwide and gpu-drwide25 trained it (the drwide job steps spell it
+  # out as kamma-gv-dr-integral with --set); its longer run makes it a program of its own.
+  kamma-gv-dr-wide: configs/dr/kamma-gv-wide.yaml
 tables:
-  dr: [kamma-gv-dr, kamma-dr, kamma-gv-dr-integral, controller]
+  dr: [kamma-gv-dr, kamma-dr, kamma-gv-dr-integral, kamma-gv-dr-wide, controller]
