@@ -497,7 +497,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--pack-ours", action="store_true",
                     help="train our seeds as agents of one program (each seed timed on the pack's clock)")
     ap.add_argument("--envs", type=int,
-                    help="env count of every trainer (default: each its own; with --smoke 4)")
+                    help=f"env count of every trainer (default: each its own; with --smoke {SMOKE_ENVS})")
     ap.add_argument("--config", help="our YAML config (default: the project default, GV)")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="override a field of our config")

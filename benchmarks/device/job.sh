@@ -76,7 +76,6 @@ export PYTHONPATH=/tmp/site:. PYTHONUNBUFFERED=1
 S=/tmp/res; mkdir -p $S
 step() { local name=$1; shift; echo "$(date -u +%FT%TZ) start $name" >> $S/queue.log
   "$@" > $S/$name.log 2>&1; echo "$(date -u +%FT%TZ) end $name rc=$?" >> $S/queue.log; }
-ttq_budget() { [[ $1 == *:* ]] && echo ${1#*:} || echo 400; }
 grid() { local name=$1; shift; step "$name" python3 -m kamma_jax.grid "$@" --out $S/$name --no-progress $SEEDS; }
 declare -A ADAPTIVE=([adaptive4d-a]="kamma kamma-sched kamma-early" [adaptive4d-b]="kamma-q kamma-all"
   [adaptivegv-a]="kamma-gv kamma-gv-sched kamma-gv-early" [adaptivegv-b]="kamma-gv-cur kamma-gv-q kamma-gv-all")
@@ -84,7 +83,7 @@ ADAPTIVE[adaptive4d]="${ADAPTIVE[adaptive4d-a]} ${ADAPTIVE[adaptive4d-b]}"
 ADAPTIVE[adaptivegv]="${ADAPTIVE[adaptivegv-a]} ${ADAPTIVE[adaptivegv-b]}"
 nvidia-smi --query-gpu=name,memory.total --format=csv > $S/gpu.txt
 for s in $(cat $S/steps); do
-  SEEDS=; [[ $s == *:* ]] && SEEDS="--seeds ${s#*:}"
+  N=; [[ $s == *:* ]] && N=${s#*:}; SEEDS=${N:+--seeds $N}
   case ${s%%:*} in
     thesis) grid thesis thesis ;;
     tuned) grid tuned tuned ;;
@@ -140,9 +139,9 @@ for s in $(cat $S/steps); do
     adaptive4d|adaptivegv|adaptive4d-a|adaptive4d-b|adaptivegv-a|adaptivegv-b)
       grid ${s%%:*} adaptive --variants ${ADAPTIVE[${s%%:*}]} ;;
     ttq-ours) step ${s%%:*} python3 -m benchmarks.time_to_quality --trainers ours --pack-ours \
-      --budget-s $(ttq_budget $s) --json $S/${s%%:*}.json ;;
+      --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
     ttq-sac-*|ttq-ppo-*) t=${s%%:*}; t=${t#ttq-}; step ${s%%:*} python3 -m benchmarks.time_to_quality \
-      --trainers ${t%%-*} --seeds ${t#*-} --budget-s $(ttq_budget $s) --json $S/${s%%:*}.json ;;
+      --trainers ${t%%-*} --seeds ${t#*-} --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
     brax256) step brax256 python3 -m benchmarks.brax_baselines --envs 256 --steps 102400 --algos ppo sac \
       --json $S/brax_baselines_256.json ;;
     brax4096) step brax4096 python3 -m benchmarks.brax_baselines --envs 4096 --steps 409600 --algos ppo sac \

@@ -21,8 +21,8 @@ variants:
     set:
       - task.obs_error_integral=true
   # The wide DR preset (issue 12): the integral variant on 0.5-2.5 m/s commands for 10,000
-  # episodes, as results/gpu-drwide and gpu-drwide25 trained it (the drwide job steps spell it
-  # out as kamma-gv-dr-integral with --set); its longer run makes it a program of its own.
+  # episodes, as results/gpu-drwide and gpu-drwide25 trained it (they ran it as
+  # kamma-gv-dr-integral with --episodes and --set); its longer run makes it a program of its own.
   kamma-gv-dr-wide: configs/dr/kamma-gv-wide.yaml
 tables:
   dr: [kamma-gv-dr, kamma-dr, kamma-gv-dr-integral, kamma-gv-dr-wide, controller]
