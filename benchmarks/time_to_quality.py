@@ -470,7 +470,13 @@ def merge(paths: list[str]) -> dict[str, Any]:
                             rel_tol=1e-6):
             raise SystemExit(f"{p}: another Controller tracking error (another ramp or robot)")
         for name, t in part["trainers"].items():
-            out["trainers"].setdefault(name, {**t, "runs": []})["runs"] += t["runs"]
+            kept = out["trainers"].setdefault(name, {**t, "runs": [], "source": p})
+            if kept["settings"] != t["settings"]:
+                raise SystemExit(f"{p}: trainer {name!r} has other settings than in "
+                                 f"{kept['source']}; give one of them another --ours-label")
+            kept["runs"] += t["runs"]
+    for t in out["trainers"].values():
+        del t["source"]
     out["merged_from"] = paths
     return out
 
@@ -499,6 +505,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--envs", type=int,
                     help=f"env count of every trainer (default: each its own; with --smoke {SMOKE_ENVS})")
     ap.add_argument("--config", help="our YAML config (default: the project default, GV)")
+    ap.add_argument("--ours-label", default="ours",
+                    help="our trainer's name in the JSON and figure (to merge several of our configs)")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="override a field of our config")
     ap.add_argument("--sac", action="append", default=[], metavar="KEY=VALUE",
@@ -511,6 +519,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--json")
     ap.add_argument("--png")
     args = ap.parse_args(argv)
+    if not args.ours_label or args.ours_label in TRAINERS[1:]:
+        ap.error(f"--ours-label must be a non-empty name other than {', '.join(TRAINERS[1:])}, "
+                 f"got {args.ours_label!r}")
 
     if args.merge:
         payload = summarize(merge(args.merge))
@@ -560,7 +571,7 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
         if name == "ours":
             settings: dict[str, Any] = C.to_dict(cfg)
             train_ours(cfg, args.seeds, new_run, slots, ramp, args.pack_ours,
-                       emitter(name, settings))
+                       emitter(args.ours_label, settings))
         else:
             settings = sac_set if name == "sac" else ppo_set
             train_brax(name, env, settings, args.seeds, new_run, slots, ramp,

@@ -129,11 +129,31 @@ def test_time_to_quality_runs_end_to_end(tmp_path):
     assert math.isclose(merged["common_window_s"], res["common_window_s"])
 
 
+def _ttq_part(path: Path, trainers: dict[str, dict]) -> str:
+    run = {"seed": 20, "times_s": [0.0, 10.0], "tracking_error": [0.6, 0.3], "env_steps": [0, 9]}
+    path.write_text(json.dumps({"controller_tracking_error": 0.4, "trainers": {
+        name: {"settings": settings, "runs": [run]} for name, settings in trainers.items()}}))
+    return str(path)
+
+
+def test_merge_keeps_labelled_configs_apart_and_refuses_mixing_them(tmp_path):
+    a = _ttq_part(tmp_path / "a.json", {"ours": {"num_envs": 256}, "ppo": {"num_envs": 8192}})
+    b = _ttq_part(tmp_path / "b.json", {"ours-1024": {"num_envs": 1024}})
+    c = _ttq_part(tmp_path / "c.json", {"ours": {"num_envs": 1024}})
+    merged = merge([a, b, a])
+    assert {n: len(t["runs"]) for n, t in merged["trainers"].items()} == {
+        "ours": 2, "ppo": 2, "ours-1024": 1}
+    assert "source" not in merged["trainers"]["ours"]
+    with pytest.raises(SystemExit, match="'ours' has other settings than in .*a.json"):
+        merge([a, c])
+
+
 def test_time_to_quality_packs_our_seeds_on_one_clock(tmp_path):
     out = tmp_path / "ttq.json"
     _run("benchmarks.time_to_quality", "--smoke", "--trainers", "ours", "--pack-ours", "--envs",
-         "4", "--seeds", "20", "21", "--budget-s", "2", "--eval-every-s", "1", "--json", str(out))
-    a, b = json.loads(out.read_text())["trainers"]["ours"]["runs"]
+         "4", "--seeds", "20", "21", "--budget-s", "2", "--eval-every-s", "1", "--json", str(out),
+         "--ours-label", "ours-4")
+    a, b = json.loads(out.read_text())["trainers"]["ours-4"]["runs"]
     assert (a["seed"], b["seed"]) == (20, 21)
     assert a["times_s"] == b["times_s"] and a["env_steps"] == b["env_steps"]  # one program
     assert a["tracking_error"][0] != b["tracking_error"][0]  # two agents' own initial actors

@@ -67,6 +67,11 @@
 # ttq-ours our seeds 20-22 packed in one program (~8 min), ttq-sac-20 … one Brax seed each
 # (~8 min); a ttq step NAME:N trains N s of clock instead (ttq-ours:300: when less device time is
 # left); merge the JSON files here with `python -m benchmarks.time_to_quality --merge`.
+# ttq-ours-ENVS: ours as in ttq-ours at ENVS envs per agent (labelled ours-ENVS), 150 s of clock
+# and an evaluation every 2 s (~5 min): does collecting the expert's 300 k hand-over steps sooner
+# bring the learner to the Controller sooner? (RESULTS.md §8: at 256 envs it crosses at the
+# hand-over, ~110 s.) The shipped actor's average spans 200 x 256 / ENVS iterations, the default's
+# 51 k env steps (200 iterations at 4,096 envs would outlast the hand-over's 73).
 # Shift suites and sim2sim run on the CPU from the policies that come back
 # (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds instead of the grid's own count
 # (e.g. 4d:5). Each step's log and results land in /tmp/res/NAME; queue.log says what started
@@ -140,6 +145,9 @@ for s in $(cat $S/steps); do
       grid ${s%%:*} adaptive --variants ${ADAPTIVE[${s%%:*}]} ;;
     ttq-ours) step ${s%%:*} python3 -m benchmarks.time_to_quality --trainers ours --pack-ours \
       --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
+    ttq-ours-*) e=${s%%:*}; e=${e#ttq-ours-}; step ${s%%:*} python3 -m benchmarks.time_to_quality \
+      --trainers ours --pack-ours --envs $e --ours-label ours-$e --budget-s ${N:-150} --eval-every-s 2 \
+      --set agent.policy_average_steps=$((200 * 256 / e)) --json $S/${s%%:*}.json ;;
     ttq-sac-*|ttq-ppo-*) t=${s%%:*}; t=${t#ttq-}; step ${s%%:*} python3 -m benchmarks.time_to_quality \
       --trainers ${t%%-*} --seeds ${t#*-} --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
     brax256) step brax256 python3 -m benchmarks.brax_baselines --envs 256 --steps 102400 --algos ppo sac \
