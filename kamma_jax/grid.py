@@ -60,6 +60,21 @@ def grid_path(name_or_path: str) -> Path:
     return Path(__file__).resolve().parent.parent / "configs" / "grids" / f"{name_or_path}.yaml"
 
 
+def _overrides(items: Any, where: str) -> list[str]:
+    """A `set:` list of FIELD=VALUE strings; an item may itself be such a list (a YAML alias of
+    overrides several rows share, `set: [*shared, agent.gamma=0.97]`), spliced in place."""
+    if not isinstance(items, list):
+        raise ValueError(f"{where}: 'set' must be a list of FIELD=VALUE strings, got {items!r}")
+    out = []
+    for item in items:
+        for one in item if isinstance(item, list) else [item]:
+            if not isinstance(one, str):
+                raise ValueError(f"{where}: 'set' items must be FIELD=VALUE strings or lists of "
+                                 f"them, got {one!r}")
+            out.append(one)
+    return out
+
+
 def load_grid(name_or_path: str, seeds: int | None = None, episodes: int | None = None,
               only: list[str] | None = None, sets: list[str] | None = None,
               first_seed: int | None = None) -> Grid:
@@ -92,6 +107,7 @@ def load_grid(name_or_path: str, seeds: int | None = None, episodes: int | None 
             raise ValueError(f"--variants: unknown {missing}; the grid has {', '.join(names)}")
         names = [n for n in names if n in only]
     variants, variant_seeds = {}, {}
+    common = _overrides(raw.get("set", []), f"grid {path}")
     for n in names:
         entry = raw["variants"][n]
         if isinstance(entry, str):
@@ -108,8 +124,8 @@ def load_grid(name_or_path: str, seeds: int | None = None, episodes: int | None 
             variant_seeds[n] = tuple(range(first, first + own_n))
         cfg_path = Path(entry["config"])
         cfg_path = cfg_path if cfg_path.is_absolute() else root / cfg_path
-        own = list(entry.get("set", []))
-        variants[n] = C.override(C.load(cfg_path), list(raw.get("set", [])) + own + (sets or [])
+        own = _overrides(entry.get("set", []), f"grid {path}: variant {n!r}")
+        variants[n] = C.override(C.load(cfg_path), common + own + (sets or [])
                                  + ([f"train.episodes={episodes}"] if episodes is not None else [])
                                  + [f"name={n}"])
     tables = {t: [v for v in vs if v in variants or v == CONTROLLER]

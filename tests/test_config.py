@@ -192,6 +192,28 @@ def test_grid_entries_carry_their_own_overrides_and_seed_counts():
         load_grid("tiny", first_seed=-1)
 
 
+def test_a_grid_row_splices_a_shared_list_of_overrides(tmp_path):
+    from kamma_jax.grid import load_grid
+
+    cfg = ROOT / "configs/kamma.yaml"
+    grid = tmp_path / "g.yaml"
+    grid.write_text(f"""set: [agent.gamma=0.9]
+variants:
+  a: {{config: {cfg}, set: &shared [agent.tau=0.02, agent.batch_size=64]}}
+  b: {{config: {cfg}, set: [*shared, agent.batch_size=32]}}
+  c: {{config: {cfg}, set: *shared}}
+""")
+    v = load_grid(str(grid)).variants
+    got = {n: (x.agent.gamma, x.agent.tau, x.agent.batch_size) for n, x in v.items()}
+    assert got == {"a": (0.9, 0.02, 64), "b": (0.9, 0.02, 32), "c": (0.9, 0.02, 64)}
+    grid.write_text(f"variants:\n  a: {{config: {cfg}, set: [[agent.tau=0.02, 3]]}}\n")
+    with pytest.raises(ValueError, match="variant 'a': 'set' items must be FIELD=VALUE strings.*3"):
+        load_grid(str(grid))
+    grid.write_text(f"set: agent.tau=0.02\nvariants:\n  a: {cfg}\n")
+    with pytest.raises(ValueError, match="'set' must be a list of FIELD=VALUE strings, got 'agent"):
+        load_grid(str(grid))
+
+
 def test_a_grid_run_on_some_variants_keeps_only_the_tables_that_say_something_new():
     from kamma_jax.grid import load_grid
 

@@ -69,14 +69,16 @@ variants:
   # KAMMA 4D seed below the Controller and CAPS made the torques several times smoother at equal
   # tracking (docs/learning.md); compare with default-upd64. Their own program (wider network
   # input).
+  # `&project`: the three settings the grid-level `set` turns off for the older rows, back at the
+  # project default's values; the later project-default rows splice them in with `*project`.
   project-default:
     config: configs/kamma.yaml
     seeds: 10
-    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1]
+    set: &project [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1]
   project-default-gv:
     config: configs/kamma-gv.yaml
     seeds: 10
-    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1]
+    set: *project
   # The project default with the observed errors' running integrals as two more inputs
   # (task.obs_error_integral, as kamma-gv-dr-integral of configs/grids/dr-default.yaml has them):
   # under DR they took the steady-state error at the median seed from 0.020 to 0.012 and the
@@ -85,29 +87,24 @@ variants:
   project-default-integral:
     config: configs/kamma.yaml
     seeds: 10
-    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1,
-          task.obs_error_integral=true]
+    set: [*project, task.obs_error_integral=true]
   project-default-gv-integral:
     config: configs/kamma-gv.yaml
     seeds: 10
-    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1,
-          task.obs_error_integral=true]
+    set: [*project, task.obs_error_integral=true]
   # The project default with one core ingredient taken out, seeds 20-24 (job step
   # `ablation-default`, at the default's 10,000 episodes beside results/gpu-long): at 16 updates
   # without fine inputs and CAPS no single one was needed (results/gpu-ablation). Observation
   # normalisation is not among them: the fine inputs are built on it.
   project-default-ddpg:
     config: configs/kamma.yaml
-    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1,
-          agent.core=ddpg]
+    set: [*project, agent.core=ddpg]
   project-default-no-layernorm:
     config: configs/kamma.yaml
-    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1,
-          agent.critic_layernorm=false]
+    set: [*project, agent.critic_layernorm=false]
   project-default-no-q-bound:
     config: configs/kamma.yaml
-    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1,
-          agent.q_bound=false]
+    set: [*project, agent.q_bound=false]
   # KAMMA 4D on the project default with three times the CAPS temporal weight, 10 seeds (job step
   # `caps4d`, at 10,000 episodes beside results/gpu-long): one seed of ten there alternates its
   # torque 0-3 N·m between steps during the approach; does a stronger smoothness term stop it?
@@ -120,11 +117,10 @@ variants:
   # 1.18x the Controller; is the penalty what holds it there against the imitation reward's pull?
   il-default:
     config: configs/kamma-il.yaml
-    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1]
+    set: *project
   il-no-preact:
     config: configs/kamma-il.yaml
-    set: [agent.updates_per_step=64, agent.fine_inputs=10, agent.smooth_temporal=1,
-          agent.actor_preact_penalty=0]
+    set: [*project, agent.actor_preact_penalty=0]
 tables:
   single: [thesis, gamma-0.99, gamma-0.97, reward-x0.1, obs-norm, q-bound, preact-0.01,
            trunc-terminal, noise-per-env, handover-150k, td3, layernorm, controller]
