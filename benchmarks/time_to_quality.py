@@ -13,7 +13,9 @@ clock then the pack's, no faster than one agent alone; the JSON is rewritten aft
 - `ours`: the project default, i.e. the README command's variant (`train.py --algo kamma
   --curriculum gv --num-envs 256`: KAMMA 4D, GV curriculum, the robust core of
   docs/learning.md); `--config` / `--set` change it. Trained past its configured episodes if
-  the budget allows (the expert schedule then stays at 0).
+  the budget allows (the expert schedule then stays at 0). Scored is the policy it ships, the
+  moving average of its actor; where it averages, the online actor's curve is scored too, as
+  `ours-last` (`--ours-label` + "-last"): the average's lag, off the shipped curve.
 - `sac`: `brax.training.agents.sac.train` with MuJoCo Playground's DM Control SAC block
   (`mujoco_playground/config/dm_control_suite_params.py`, `brax_sac_config`, the only SAC
   recipe in Playground): observation normalisation, discount 0.99, reward scaling 1.0,
@@ -241,11 +243,17 @@ def evaluate_run(run: Run, score: Callable[[Any], np.ndarray], slots: int) -> np
 
 # ---------------------------------------------------------------- the trainers
 
+LAST = "-last"
+"""Suffix of our online actor's curve beside the shipped (averaged) one's."""
+
+
 def train_ours(cfg: C.ExperimentConfig, seeds: list[int], new_run: Callable[[int], Run],
                score_slots: int, ramp: tuple[float, float, int], packed: bool,
-               emit: Callable[[list[dict[str, Any]]], None]) -> None:
+               emit: Callable[[str, list[dict[str, Any]]], None]) -> None:
     """Our trainer: one agent per seed, the chunk program compiled once and reused; or, packed,
-    all seeds as agents of one program (each seed's clock is then the pack's). `emit` gets the
+    all seeds as agents of one program (each seed's clock is then the pack's). Scored: the
+    shipped policy, and where that is an average of the actor also the online actor (suffix
+    LAST: how much of the time to quality is the average's lag). `emit(suffix, rows)` gets the
     rows so far after each seed."""
     pack = build_pack(single(cfg))
     trainer = pack.trainer
@@ -254,10 +262,13 @@ def train_ours(cfg: C.ExperimentConfig, seeds: list[int], new_run: Callable[[int
     def act(params: Any, obs: jax.Array) -> jax.Array:  # params of a pack of one agent
         return trainer.deterministic_action(jax.tree.map(lambda x: x[0], params), spec0, obs)
 
+    actors: dict[str, Callable[[Any], Any]] = {"": lambda st: st.agent.shipped_params}
+    if cfg.agent.policy_average_steps > 0:
+        actors[LAST] = lambda st: st.agent.policy_params
     score = ramp_errors(pack.env, act, ramp)
-    compiled, compile_s, rows = None, 0.0, []
+    compiled, compile_s, rows = None, 0.0, {k: [] for k in actors}
     for group in [list(seeds)] if packed else [[s] for s in seeds]:
-        runs = [new_run(seed) for seed in group]
+        runs = {k: [new_run(seed) for seed in group] for k in actors}
         specs = stack_specs([AgentSpec.from_config(cfg, seed) for seed in group])
         state = jax.block_until_ready(trainer.init(specs))  # not on the clock
         if compiled is None:
@@ -266,23 +277,24 @@ def train_ours(cfg: C.ExperimentConfig, seeds: list[int], new_run: Callable[[int
             compile_s = time.perf_counter() - t0
         clock, steps = 0.0, np.zeros(len(group), np.int64)
         while True:
-            params = state.agent.shipped_params
             done = [run.offer(clock, int(steps[i]),
-                              lambda i=i, p=params: jax.tree.map(lambda x: x[i:i + 1], p))
-                    for i, run in enumerate(runs)]
+                              lambda i=i, p=actors[k](state): jax.tree.map(lambda x: x[i:i + 1], p))
+                    for k in actors for i, run in enumerate(runs[k])]
             if all(done):
                 break
             t0 = time.perf_counter()
             state, summary = compiled(state, specs)
             steps = np.asarray(jax.device_get(summary["env_steps"]))
             clock += time.perf_counter() - t0
-        for run in runs:
-            run.compile_s = compile_s
-            rows.append(run.row(evaluate_run(run, score, score_slots)))
-            print(f"ours seed {run.seed}: {len(run.times_s)} evaluations, {run.env_steps[-1]:,} "
-                  f"env steps in {clock:.1f} s ({len(group)} agent(s) in the program), tracking "
-                  f"error {rows[-1]['tracking_error'][-1]:.4f}", flush=True)
-            emit(rows)
+        for k in actors:
+            for run in runs[k]:
+                run.compile_s = compile_s
+                rows[k].append(run.row(evaluate_run(run, score, score_slots)))
+                print(f"ours{k} seed {run.seed}: {len(run.times_s)} evaluations, "
+                      f"{run.env_steps[-1]:,} env steps in {clock:.1f} s ({len(group)} agent(s) "
+                      f"in the program), tracking error {rows[k][-1]['tracking_error'][-1]:.4f}",
+                      flush=True)
+            emit(k, rows[k])
 
 
 class _Budget(Exception):
@@ -347,7 +359,8 @@ def train_brax(algo: str, env: Any, settings: dict[str, Any], seeds: list[int],
                new_run: Callable[[int], Run], score_slots: int, ramp: tuple[float, float, int],
                emit: Callable[[list[dict[str, Any]]], None]) -> None:
     """Brax SAC or PPO, one train call per seed, stopped when the training clock passes the
-    budget; parameters are snapshotted at brax's epoch ends. `emit` as in train_ours."""
+    budget; parameters are snapshotted at brax's epoch ends. `emit(rows)`: the rows so far,
+    after each seed."""
     from brax.training import acting
     from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as ppo
@@ -561,9 +574,9 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
     def summarized() -> dict[str, Any]:  # a JSON-clean copy with the metrics
         return summarize(json.loads(json.dumps(payload, default=list)))
 
-    def emitter(name: str, settings: dict[str, Any]) -> Callable[[list[dict[str, Any]]], None]:
-        def emit(rows: list[dict[str, Any]]) -> None:  # a cut-off run keeps its finished seeds
-            payload["trainers"][name] = {"settings": settings, "runs": rows}
+    def emitter(name: str, settings: dict[str, Any]) -> Callable[[str, list[dict[str, Any]]], None]:
+        def emit(suffix: str, rows: list[dict[str, Any]]) -> None:  # a cut-off run keeps its seeds
+            payload["trainers"][name + suffix] = {"settings": settings, "runs": rows}
             write_json(args.json, summarized())
         return emit
 
@@ -575,7 +588,7 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
         else:
             settings = sac_set if name == "sac" else ppo_set
             train_brax(name, env, settings, args.seeds, new_run, slots, ramp,
-                       emitter(name, settings))
+                       functools.partial(emitter(name, settings), ""))
     return summarized()
 
 

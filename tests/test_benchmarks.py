@@ -109,9 +109,16 @@ def test_time_to_quality_runs_end_to_end(tmp_path):
     assert "time to Controller s" in stdout
     res = json.loads(out.read_text())
     assert png.stat().st_size > 0
-    assert set(res["trainers"]) == {"ours", "sac", "ppo"}
+    # ours ships an average of its actor (policy_average_steps 200): its online actor is scored too
+    assert set(res["trainers"]) == {"ours", "ours-last", "sac", "ppo"}
     settings = {n: t["settings"] for n, t in res["trainers"].items()}
     assert settings["ours"]["train"]["num_envs"] == 4
+    assert settings["ours"]["agent"]["policy_average_steps"] == 200
+    shipped, last = res["trainers"]["ours"]["runs"][0], res["trainers"]["ours-last"]["runs"][0]
+    assert shipped["times_s"] == last["times_s"]
+    # the average starts as the actor, then trails it: one curve at 0 s, two afterwards
+    assert shipped["tracking_error"][0] == last["tracking_error"][0]
+    assert shipped["tracking_error"][-1] != last["tracking_error"][-1]
     assert settings["sac"]["num_envs"] == settings["ppo"]["num_envs"] == 4
     assert res["ramp"] == [1.0, 2.0, 5] and 0 < res["controller_tracking_error"] < 2
     for name, t in res["trainers"].items():
