@@ -277,8 +277,9 @@ def train_ours(cfg: C.ExperimentConfig, seeds: list[int], new_run: Callable[[int
             compile_s = time.perf_counter() - t0
         clock, steps = 0.0, np.zeros(len(group), np.int64)
         while True:
+            params = {k: get(state) for k, get in actors.items()}
             done = [run.offer(clock, int(steps[i]),
-                              lambda i=i, p=actors[k](state): jax.tree.map(lambda x: x[i:i + 1], p))
+                              lambda i=i, p=params[k]: jax.tree.map(lambda x: x[i:i + 1], p))
                     for k in actors for i, run in enumerate(runs[k])]
             if all(done):
                 break
