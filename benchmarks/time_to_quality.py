@@ -83,7 +83,7 @@ from benchmarks import brax_baselines  # noqa: F401  (installs the device_put_re
 from benchmarks.common import SMOKE_CONFIG, CompileSpans, device_info, print_table, write_json
 from kamma_jax import config as C
 from kamma_jax.envs import full_torque_bound
-from kamma_jax.evaluate import RAMP, episode_metrics, ramp_commands, rollout
+from kamma_jax.evaluate import RAMP, episode_metrics, map_agents, ramp_commands, rollout
 from kamma_jax.packs import build_pack, make_env, single
 from kamma_jax.trainer import AgentSpec, stack_specs
 
@@ -223,8 +223,9 @@ def ramp_errors(env: Any, act: Callable[[Any, jax.Array], jax.Array],
     steps = env.robot.episode_steps
 
     @jax.jit
-    def run(params):
-        return jax.vmap(lambda p: rollout(env, lambda o: act(p, o), cmds, steps))(params)
+    def run(params):  # on the CPU in blocks of snapshots (evaluate.map_agents: the LAPACK hang)
+        return map_agents(lambda p: rollout(env, lambda o: act(p, o), cmds, steps), params,
+                          len(cmds))
 
     def score(params: Any) -> np.ndarray:
         ep = run(params)

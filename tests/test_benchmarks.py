@@ -18,6 +18,7 @@ from benchmarks.time_to_quality import (
     mean_over_window,
     median_time,
     merge,
+    ramp_errors,
     run_metrics,
     summarize,
     time_to_threshold,
@@ -134,6 +135,22 @@ def test_time_to_quality_runs_end_to_end(tmp_path):
     merged = summarize(merge([str(out), str(out)]))
     assert len(merged["trainers"]["ours"]["runs"]) == 2
     assert math.isclose(merged["common_window_s"], res["common_window_s"])
+
+
+def test_ramp_scoring_in_cpu_blocks_keeps_each_snapshot_in_its_place(env, monkeypatch):
+    """Snapshots are scored in blocks on the CPU (evaluate.map_agents: one vmap of 32 snapshots
+    x 50 commands hung jaxlib 0.10.2). Constant brax actions -1 (zero torque: the robot stays at
+    rest, error = the mean command, 1.5 m/s) and +1 (full torque), as [-1, +1, -1] in blocks of
+    one: the first and last score 1.5, the middle one less."""
+    import jax.numpy as jnp
+
+    from kamma_jax import evaluate
+
+    monkeypatch.setattr(evaluate, "CPU_EPISODES_PER_BLOCK", 3)
+    score = ramp_errors(env, lambda a, obs: jnp.full(4, a), (1.0, 2.0, 3))
+    rest, full, rest2 = score(jnp.array([-1.0, 1.0, -1.0]))
+    assert rest == pytest.approx(1.5, abs=2e-3) and rest2 == rest
+    assert full < 1.0
 
 
 def _ttq_part(path: Path, trainers: dict[str, dict]) -> str:
