@@ -72,6 +72,10 @@
 # bring the learner to the Controller sooner? (RESULTS.md §8: at 256 envs it crosses at the
 # hand-over, ~110 s.) The shipped actor's average spans 200 x 256 / ENVS iterations, the default's
 # 51 k env steps (200 iterations at 4,096 envs would outlast the hand-over's 73).
+# ttq-utd-ENVS (labelled ours-utd-ENVS): the same with 64 x ENVS / 256 updates per vectorised
+# step, the default's updates per env step (results/small-cpu-envs128: a quarter of the updates at
+# equal env steps tracked worse); the updates then cost what they cost at 256 envs, the physics a
+# quarter or less.
 # Shift suites and sim2sim run on the CPU from the policies that come back
 # (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds instead of the grid's own count
 # (e.g. 4d:5). Each step's log and results land in /tmp/res/NAME; queue.log says what started
@@ -145,8 +149,10 @@ for s in $(cat $S/steps); do
       grid ${s%%:*} adaptive --variants ${ADAPTIVE[${s%%:*}]} ;;
     ttq-ours) step ${s%%:*} python3 -m benchmarks.time_to_quality --trainers ours --pack-ours \
       --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
-    ttq-ours-*) e=${s%%:*}; e=${e#ttq-ours-}; step ${s%%:*} python3 -m benchmarks.time_to_quality \
-      --trainers ours --pack-ours --envs $e --ours-label ours-$e --budget-s ${N:-150} --eval-every-s 2 \
+    ttq-ours-*|ttq-utd-*) e=${s%%:*}; e=${e##*-}; u=64; l=ours-$e
+      [ ${s%%-[0-9]*} = ttq-utd ] && u=$((64 * e / 256)) && l=ours-utd-$e
+      step ${s%%:*} python3 -m benchmarks.time_to_quality --trainers ours --pack-ours --envs $e \
+      --ours-label $l --budget-s ${N:-150} --eval-every-s 2 --set agent.updates_per_step=$u \
       --set agent.policy_average_steps=$((200 * 256 / e)) --json $S/${s%%:*}.json ;;
     ttq-sac-*|ttq-ppo-*) t=${s%%:*}; t=${t#ttq-}; step ${s%%:*} python3 -m benchmarks.time_to_quality \
       --trainers ${t%%-*} --seeds ${t#*-} --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
