@@ -76,6 +76,9 @@
 # step, the default's updates per env step (results/small-cpu-envs128: a quarter of the updates at
 # equal env steps tracked worse); the updates then cost what they cost at 256 envs, the physics a
 # quarter or less.
+# ttq-fastsac: ours at FastSAC's shape (ANCHORS.md: 4,096 envs, batch 8,192, 8 updates per
+# vectorised step; holosoma), 150 s: few large-batch updates, where ttq-utd-4096's 1,024 small ones
+# make the update work the time to quality.
 # Shift suites and sim2sim run on the CPU from the policies that come back
 # (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds instead of the grid's own count
 # (e.g. 4d:5). Each step's log and results land in /tmp/res/NAME; queue.log says what started
@@ -154,6 +157,10 @@ for s in $(cat $S/steps); do
       step ${s%%:*} python3 -m benchmarks.time_to_quality --trainers ours --pack-ours --envs $e \
       --ours-label $l --budget-s ${N:-150} --eval-every-s 2 --set agent.updates_per_step=$u \
       --set agent.policy_average_steps=$((200 * 256 / e)) --json $S/${s%%:*}.json ;;
+    ttq-fastsac) step ttq-fastsac python3 -m benchmarks.time_to_quality --trainers ours --pack-ours \
+      --envs 4096 --ours-label ours-fastsac --budget-s ${N:-150} --eval-every-s 2 \
+      --set agent.updates_per_step=8 --set agent.batch_size=8192 --set agent.policy_average_steps=12 \
+      --json $S/ttq-fastsac.json ;;
     ttq-sac-*|ttq-ppo-*) t=${s%%:*}; t=${t#ttq-}; step ${s%%:*} python3 -m benchmarks.time_to_quality \
       --trainers ${t%%-*} --seeds ${t#*-} --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
     brax256) step brax256 python3 -m benchmarks.brax_baselines --envs 256 --steps 102400 --algos ppo sac \
