@@ -480,18 +480,18 @@ def merge(paths: list[str]) -> dict[str, Any]:
     """Join the trainers of several JSON outputs (same Controller, i.e. same ramp and robot)."""
     parts = [json.loads(Path(p).read_text()) for p in paths]
     out = {k: v for k, v in parts[0].items() if k != "trainers"} | {"trainers": {}}
+    sources: dict[str, str] = {}  # trainer -> the file it first came from
     for p, part in zip(paths, parts, strict=True):
         if not math.isclose(part["controller_tracking_error"], out["controller_tracking_error"],
                             rel_tol=1e-6):
             raise SystemExit(f"{p}: another Controller tracking error (another ramp or robot)")
         for name, t in part["trainers"].items():
-            kept = out["trainers"].setdefault(name, {**t, "runs": [], "source": p})
+            kept = out["trainers"].setdefault(name, {**t, "runs": []})
+            first = sources.setdefault(name, p)
             if kept["settings"] != t["settings"]:
-                raise SystemExit(f"{p}: trainer {name!r} has other settings than in "
-                                 f"{kept['source']}; give one of them another --ours-label")
+                raise SystemExit(f"{p}: trainer {name!r} has other settings than in {first}; "
+                                 "give one of them another --ours-label")
             kept["runs"] += t["runs"]
-    for t in out["trainers"].values():
-        del t["source"]
     out["merged_from"] = paths
     return out
 

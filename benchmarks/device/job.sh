@@ -88,6 +88,12 @@ export PYTHONPATH=/tmp/site:. PYTHONUNBUFFERED=1
 S=/tmp/res; mkdir -p $S
 step() { local name=$1; shift; echo "$(date -u +%FT%TZ) start $name" >> $S/queue.log
   "$@" > $S/$name.log 2>&1; echo "$(date -u +%FT%TZ) end $name rc=$?" >> $S/queue.log; }
+# ttq_shape STEP LABEL ENVS UPDATES [ARGS...]: ours at ENVS envs and UPDATES updates per
+# vectorised step, its actor averaged over the default's 51 k env steps (200 x 256 / ENVS steps).
+ttq_shape() { local name=$1 label=$2 envs=$3 upd=$4; shift 4
+  step $name python3 -m benchmarks.time_to_quality --trainers ours --pack-ours --envs $envs \
+    --ours-label $label --budget-s ${N:-150} --eval-every-s 2 --set agent.updates_per_step=$upd \
+    --set agent.policy_average_steps=$((200 * 256 / envs)) "$@" --json $S/$name.json; }
 grid() { local name=$1; shift; step "$name" python3 -m kamma_jax.grid "$@" --out $S/$name --no-progress $SEEDS; }
 declare -A ADAPTIVE=([adaptive4d-a]="kamma kamma-sched kamma-early" [adaptive4d-b]="kamma-q kamma-all"
   [adaptivegv-a]="kamma-gv kamma-gv-sched kamma-gv-early" [adaptivegv-b]="kamma-gv-cur kamma-gv-q kamma-gv-all")
@@ -152,15 +158,9 @@ for s in $(cat $S/steps); do
       grid ${s%%:*} adaptive --variants ${ADAPTIVE[${s%%:*}]} ;;
     ttq-ours) step ${s%%:*} python3 -m benchmarks.time_to_quality --trainers ours --pack-ours \
       --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
-    ttq-ours-*|ttq-utd-*) e=${s%%:*}; e=${e##*-}; u=64; l=ours-$e
-      [ ${s%%-[0-9]*} = ttq-utd ] && u=$((64 * e / 256)) && l=ours-utd-$e
-      step ${s%%:*} python3 -m benchmarks.time_to_quality --trainers ours --pack-ours --envs $e \
-      --ours-label $l --budget-s ${N:-150} --eval-every-s 2 --set agent.updates_per_step=$u \
-      --set agent.policy_average_steps=$((200 * 256 / e)) --json $S/${s%%:*}.json ;;
-    ttq-fastsac) step ttq-fastsac python3 -m benchmarks.time_to_quality --trainers ours --pack-ours \
-      --envs 4096 --ours-label ours-fastsac --budget-s ${N:-150} --eval-every-s 2 \
-      --set agent.updates_per_step=8 --set agent.batch_size=8192 --set agent.policy_average_steps=12 \
-      --json $S/ttq-fastsac.json ;;
+    ttq-ours-*) e=${s%%:*}; e=${e##*-}; ttq_shape ${s%%:*} ours-$e $e 64 ;;
+    ttq-utd-*) e=${s%%:*}; e=${e##*-}; ttq_shape ${s%%:*} ours-utd-$e $e $((64 * e / 256)) ;;
+    ttq-fastsac) ttq_shape ttq-fastsac ours-fastsac 4096 8 --set agent.batch_size=8192 ;;
     ttq-sac-*|ttq-ppo-*) t=${s%%:*}; t=${t#ttq-}; step ${s%%:*} python3 -m benchmarks.time_to_quality \
       --trainers ${t%%-*} --seeds ${t#*-} --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
     brax256) step brax256 python3 -m benchmarks.brax_baselines --envs 256 --steps 102400 --algos ppo sac \
