@@ -84,6 +84,10 @@
 # ttq-fastsac: ours at FastSAC's shape (ANCHORS.md: 4,096 envs, batch 8,192, 8 updates per
 # vectorised step; holosoma), 150 s: few large-batch updates, where ttq-utd-4096's 1,024 small ones
 # make the update work the time to quality.
+# ttq-early, ttq-sched: ours at the default's shape with issue 13's triggered hand-over (the clock
+# or sooner once the learner's probes beat the Controller's; or the performance-triggered p),
+# 16 probe pairs, 150 s (NAME:200 for more): does handing over when the learner is ready bring
+# the time to quality below the clock's hand-over at ~110-135 s (RESULTS.md §8)?
 # Shift suites and sim2sim run on the CPU from the policies that come back
 # (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds instead of the grid's own count
 # (e.g. 4d:5). Each step's log and results land in /tmp/res/NAME; queue.log says what started
@@ -169,6 +173,8 @@ for s in $(cat $S/steps); do
       --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
     ttq-ours-*) e=${s%%:*}; e=${e##*-}; ttq_shape ${s%%:*} ours-$e $e 64 ;;
     ttq-utd-*) e=${s%%:*}; e=${e##*-}; ttq_shape ${s%%:*} ours-utd-$e $e $((64 * e / 256)) ;;
+    ttq-early|ttq-sched) t=${s%%:*}; t=${t#ttq-}; ttq_shape ${s%%:*} ours-$t 256 64 --set probe.envs=16 \
+      --set schedule.trigger=$([ $t = early ] && echo earliest || echo performance) ;;
     ttq-fastsac) ttq_shape ttq-fastsac ours-fastsac 4096 8 --set agent.batch_size=8192 ;;
     ttq-sac-*|ttq-ppo-*) t=${s%%:*}; t=${t#ttq-}; step ${s%%:*} python3 -m benchmarks.time_to_quality \
       --trainers ${t%%-*} --seeds ${t#*-} --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
