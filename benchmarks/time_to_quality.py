@@ -55,10 +55,13 @@ evaluator is replaced by a recorder of the parameters (SAC, which has no `policy
 Metrics per run (curve = training seconds t_i, tracking error e_i, t_0 = 0):
 time to the Controller = the first crossing of the Controller's tracking error by the
 piecewise-linear curve (linear interpolation between the last evaluation above and the first at
-or below), "not reached in T s" if no evaluation is at or below it; best = min_i e_i; AUC = mean
+or below), "not reached in T s" if no evaluation is at or below it; stays from = the same crossing
+after the last evaluation above, i.e. the time from which the curve stays at or below the
+Controller to the run's end ("above at the end" if the last evaluation is above; a first
+crossing that does not hold shows as the gap between the two); best = min_i e_i; AUC = mean
 tracking error over the common window [0, W] of the piecewise-linear curve, W = the shortest
 run's last evaluation time over all trainers and seeds. Per trainer: medians over seeds (a seed
-that never reaches counts as infinitely late).
+that never reaches, or is above at the end, counts as infinitely late).
 """
 
 from __future__ import annotations
@@ -135,6 +138,17 @@ def time_to_threshold(times: np.ndarray, errors: np.ndarray, threshold: float) -
     return float(t[i - 1] + frac * (t[i] - t[i - 1]))
 
 
+def time_to_stay(times: np.ndarray, errors: np.ndarray, threshold: float) -> float | None:
+    """Time from which the piecewise-linear curve stays at `threshold` or below to the run's end
+    (its crossing after the last evaluation above); None if the last evaluation is above."""
+    t, e = np.asarray(times, float), np.asarray(errors, float)
+    if e[-1] > threshold:
+        return None
+    above = np.nonzero(e > threshold)[0]
+    return float(t[0]) if above.size == 0 else time_to_threshold(t[above[-1]:], e[above[-1]:],
+                                                                 threshold)
+
+
 def mean_over_window(times: np.ndarray, errors: np.ndarray, window: float) -> float:
     """Mean of the piecewise-linear curve over [times[0], window] (trapezoids; window <= last)."""
     t, e = np.asarray(times, float), np.asarray(errors, float)
@@ -148,8 +162,10 @@ def mean_over_window(times: np.ndarray, errors: np.ndarray, window: float) -> fl
 
 def run_metrics(times: list[float], errors: list[float], threshold: float,
                 window: float) -> dict[str, Any]:
-    """Time to the threshold, best error and AUC of one run (module docstring)."""
+    """Time to the threshold (first and to stay), best error and AUC of one run (module
+    docstring)."""
     return {"time_to_controller_s": time_to_threshold(times, errors, threshold),
+            "time_to_stay_s": time_to_stay(times, errors, threshold),
             "best_tracking_error": float(np.min(errors)),
             "auc": mean_over_window(times, errors, window)}
 
@@ -175,6 +191,8 @@ def summarize(payload: dict[str, Any]) -> dict[str, Any]:
             "seeds": len(rs),
             "reached": sum(r["time_to_controller_s"] is not None for r in rs),
             "time_to_controller_s": median_time([r["time_to_controller_s"] for r in rs]),
+            "stayed": sum(r["time_to_stay_s"] is not None for r in rs),
+            "time_to_stay_s": median_time([r["time_to_stay_s"] for r in rs]),
             "best_tracking_error": float(np.median([r["best_tracking_error"] for r in rs])),
             "auc": float(np.median([r["auc"] for r in rs])),
             "compile_s": float(np.median([r["compile_s"] for r in rs])),
@@ -423,11 +441,16 @@ def table(payload: dict[str, Any]) -> None:
     def reached(t: float | None, s: dict[str, Any]) -> str:
         return f"{t:.1f}" if t is not None else f"not reached in {s['trained_s']:.0f} s"
 
+    def stays(t: float | None, stayed: int, seeds: int) -> str:
+        return (f"{t:.1f}" if t is not None else "above at the end") + (
+            f" ({stayed}/{seeds})" if seeds > 1 else "")
+
     rows = []
     for name, t in payload["trainers"].items():
         s = t["summary"]
         rows.append({"trainer": name, "seeds": f"{s['reached']}/{s['seeds']} reached",
                      "time to Controller s": reached(s["time_to_controller_s"], s),
+                     "stays from s": stays(s["time_to_stay_s"], s["stayed"], s["seeds"]),
                      "best TE m/s": s["best_tracking_error"], "AUC m/s": s["auc"],
                      "compile s": s["compile_s"], "trained s": s["trained_s"]})
     cols = list(rows[0])
@@ -437,6 +460,7 @@ def table(payload: dict[str, Any]) -> None:
     print_table(rows, cols)
     per_run = [{"trainer": name, "seed": r["seed"], "time to Controller s":
                 reached(r["time_to_controller_s"], {"trained_s": r["times_s"][-1]}),
+                "stays from s": stays(r["time_to_stay_s"], 1, 1),
                 "best TE m/s": r["best_tracking_error"], "AUC m/s": r["auc"],
                 "compile s": r["compile_s"], "trained s": r["times_s"][-1],
                 "env steps": r["env_steps"][-1]}

@@ -21,6 +21,7 @@ from benchmarks.time_to_quality import (
     ramp_errors,
     run_metrics,
     summarize,
+    time_to_stay,
     time_to_threshold,
 )
 from tests.conftest import PATIENCE_S
@@ -37,6 +38,17 @@ def test_time_to_threshold_interpolates_the_first_crossing():
     assert time_to_threshold(t, e, 0.1) is None                  # never reached
 
 
+def test_time_to_stay_is_the_crossing_after_the_last_evaluation_above():
+    t, e = [0.0, 10.0, 20.0, 30.0], [1.0, 0.2, 0.5, 0.3]
+    # first at 0.4 at 7.5 s (1.0 -> 0.2), back above at 20 s, down for good from 25 s (0.5 -> 0.3)
+    assert time_to_threshold(t, e, 0.4) == pytest.approx(7.5)
+    assert time_to_stay(t, e, 0.4) == pytest.approx(25.0)
+    assert time_to_stay(t, e, 0.5) == pytest.approx(6.25)          # 0.5 at 20 s is not above
+    assert time_to_stay(t, e, 1.0) == 0.0                          # never above
+    assert time_to_stay(t, [1.0, 0.2, 0.3, 0.5], 0.4) is None      # above at the end
+    assert time_to_stay(t, e, 0.25) is None                        # 0.3 at the end
+
+
 def test_mean_over_window_is_the_trapezoid_time_average():
     t, e = [0.0, 10.0, 20.0], [1.0, 0.5, 0.5]
     assert mean_over_window(t, e, 20.0) == pytest.approx((7.5 + 5.0) / 20)
@@ -47,8 +59,8 @@ def test_mean_over_window_is_the_trapezoid_time_average():
 
 def test_run_metrics_and_medians_count_never_reached_as_infinitely_late():
     m = run_metrics([0.0, 10.0], [1.0, 0.2], 0.6, 10.0)
-    assert m == {"time_to_controller_s": pytest.approx(5.0), "best_tracking_error": 0.2,
-                 "auc": pytest.approx(0.6)}
+    assert m == {"time_to_controller_s": pytest.approx(5.0), "time_to_stay_s": pytest.approx(5.0),
+                 "best_tracking_error": 0.2, "auc": pytest.approx(0.6)}
     assert median_time([5.0, None, 7.0]) == 7.0
     assert median_time([5.0, None, None]) is None
 
