@@ -88,6 +88,10 @@
 # or sooner once the learner's probes beat the Controller's; or the performance-triggered p),
 # 16 probe pairs, 150 s (NAME:200 for more): does handing over when the learner is ready bring
 # the time to quality below the clock's hand-over at ~110-135 s (RESULTS.md §8)?
+# ttq-handover-STEPS: ours at the default's shape with the expert's decay and GV's horizon over
+# STEPS env steps instead of 300 k (e.g. ttq-handover-100000:200): the crossing follows the
+# hand-over (RESULTS.md §8); does an earlier one keep the learner at the Controller (at small size
+# half the hand-over tracked worse at the end, results/small-cpu-upd32-handover10k)?
 # Shift suites and sim2sim run on the CPU from the policies that come back
 # (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds instead of the grid's own count
 # (e.g. 4d:5). Each step's log and results land in /tmp/res/NAME; queue.log says what started
@@ -175,6 +179,8 @@ for s in $(cat $S/steps); do
     ttq-utd-*) e=${s%%:*}; e=${e##*-}; ttq_shape ${s%%:*} ours-utd-$e $e $((64 * e / 256)) ;;
     ttq-early|ttq-sched) t=${s%%:*}; t=${t#ttq-}; ttq_shape ${s%%:*} ours-$t 256 64 --set probe.envs=16 \
       --set schedule.trigger=$([ $t = early ] && echo earliest || echo performance) ;;
+    ttq-handover-*) e=${s%%:*}; e=${e##*-}; ttq_shape ${s%%:*} ours-handover-$e 256 64 \
+      --set schedule.decay_steps=$e --set curriculum.horizon_steps=$e ;;
     ttq-fastsac) ttq_shape ttq-fastsac ours-fastsac 4096 8 --set agent.batch_size=8192 ;;
     ttq-sac-*|ttq-ppo-*) t=${s%%:*}; t=${t#ttq-}; step ${s%%:*} python3 -m benchmarks.time_to_quality \
       --trainers ${t%%-*} --seeds ${t#*-} --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
