@@ -32,7 +32,9 @@ clock then the pack's, no faster than one agent alone; the JSON is rewritten aft
   100-step episodes short.
 
 Common to all: the env is `packs.make_env(config)` (the brax interface with action_dim 4), the
-episode length is the robot's (100 control steps), `--envs` replaces every trainer's env count.
+episode length is the robot's (100 control steps), `--envs` replaces every trainer's env count;
+the ramp is driven on `packs.measured_env` (the nominal robot where the config randomises, as
+every ramp of the project).
 
 Evaluation: every `--eval-every-s` seconds of training clock the current policy parameters are
 copied to the host (a snapshot, plus one at 0 s and one at the end); after each training run
@@ -87,7 +89,7 @@ from benchmarks.common import SMOKE_CONFIG, CompileSpans, device_info, print_tab
 from kamma_jax import config as C
 from kamma_jax.envs import full_torque_bound
 from kamma_jax.evaluate import RAMP, episode_metrics, map_agents, ramp_commands, rollout
-from kamma_jax.packs import build_pack, make_env, single
+from kamma_jax.packs import build_pack, make_env, measured_env, single
 from kamma_jax.trainer import AgentSpec, stack_specs
 
 TRAINERS = ("ours", "sac", "ppo")
@@ -284,7 +286,7 @@ def train_ours(cfg: C.ExperimentConfig, seeds: list[int], new_run: Callable[[int
     actors: dict[str, Callable[[Any], Any]] = {"": lambda st: st.agent.shipped_params}
     if cfg.agent.policy_average_steps > 0:
         actors[LAST] = lambda st: st.agent.policy_params
-    score = ramp_errors(pack.env, act, ramp)
+    score = ramp_errors(measured_env(cfg, pack.env), act, ramp)
     compiled, compile_s, rows = None, 0.0, {k: [] for k in actors}
     for group in [list(seeds)] if packed else [[s] for s in seeds]:
         runs = {k: [new_run(seed) for seed in group] for k in actors}
@@ -375,12 +377,12 @@ def brax_kwargs(settings: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any
     return {k: v for k, v in settings.items() if not k.startswith("network.")}, net
 
 
-def train_brax(algo: str, env: Any, settings: dict[str, Any], seeds: list[int],
+def train_brax(algo: str, env: Any, score_env: Any, settings: dict[str, Any], seeds: list[int],
                new_run: Callable[[int], Run], score_slots: int, ramp: tuple[float, float, int],
                emit: Callable[[list[dict[str, Any]]], None]) -> None:
     """Brax SAC or PPO, one train call per seed, stopped when the training clock passes the
-    budget; parameters are snapshotted at brax's epoch ends. `emit(rows)`: the rows so far,
-    after each seed."""
+    budget; parameters are snapshotted at brax's epoch ends and scored on `score_env` (the
+    nominal robot where `env` randomises). `emit(rows)`: the rows so far, after each seed."""
     from brax.training import acting
     from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as ppo
@@ -415,7 +417,7 @@ def train_brax(algo: str, env: Any, settings: dict[str, Any], seeds: list[int],
             except _Budget:
                 pass
             if score is None:  # the same networks for every seed: one scorer, one compile
-                score = ramp_errors(env, _deterministic(clock.make_policy), ramp)
+                score = ramp_errors(score_env, _deterministic(clock.make_policy), ramp)
             rows.append(run.row(evaluate_run(run, score, score_slots)))
             print(f"brax {algo} seed {seed}: {len(run.times_s)} evaluations, "
                   f"{run.env_steps[-1]:,} env steps in {run.times_s[-1]:.1f} s (+{run.compile_s:.1f} s "
@@ -595,7 +597,8 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
 
     payload: dict[str, Any] = {"info": device_info(), "args": vars(args),
                                "ramp": list(ramp), "episode_steps": env.robot.episode_steps,
-                               **controller_reference(env, ramp), "trainers": {}}
+                               **controller_reference(measured_env(cfg, env), ramp),
+                               "trainers": {}}
 
     def summarized() -> dict[str, Any]:  # a JSON-clean copy with the metrics
         return summarize(json.loads(json.dumps(payload, default=list)))
@@ -613,7 +616,7 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
                        emitter(args.ours_label, settings))
         else:
             settings = sac_set if name == "sac" else ppo_set
-            train_brax(name, env, settings, args.seeds, new_run, slots, ramp,
+            train_brax(name, env, measured_env(cfg, env), settings, args.seeds, new_run, slots, ramp,
                        functools.partial(emitter(name, settings), ""))
     return summarized()
 
