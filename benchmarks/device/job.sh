@@ -54,8 +54,9 @@
 # ~16 min on an H200; results/gpu-long: since then the default's length); ablation-default: the
 # default with TD3, critic LayerNorm or the bounded target taken out, seeds 20-24 at 10,000 episodes
 # (15 agents, ~13 min), beside results/gpu-long.
-# cmdbuf: the trainer (256 envs, 64 updates, 1 and 3 agents) and the raw rollout under three XLA
-# command-buffer settings, one process each (~4 min): XLA's default (fusions and library calls
+# cmdbuf: the trainer (256 envs, 64 updates, one agent) and the raw rollout under three XLA
+# command-buffer settings, one process each (~6 min; ~105 s a process on an H200, 65 s of it
+# compile, 2026-12-24): XLA's default (fusions and library calls
 # as CUDA graphs), plus WHILE and CONDITIONAL (each lax.scan, the 60-substep physics and the 64
 # updates, one graph), and none. One agent is latency-bound (RESULTS.md §9), so fewer launches
 # are the cut that changes no number the learner sees.
@@ -156,7 +157,7 @@ for s in $(cat $S/steps); do
     cmdbuf) for v in "default|" "while|FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE" "none|"; do
         f=; [ "${v%%|*}" = default ] || f="--xla_gpu_enable_command_buffer=${v#*|}"
         step cmdbuf-${v%%|*} env XLA_FLAGS="${XLA_FLAGS:-} $f" python3 -m benchmarks.trainer_throughput \
-          --envs 256 --updates 64 --agents 1 3 --iterations 20 --json $S/cmdbuf_${v%%|*}.json; done ;;
+          --envs 256 --updates 64 --agents 1 --iterations 20 --json $S/cmdbuf_${v%%|*}.json; done ;;
     cone) step cone python3 -m benchmarks.friction_cone --envs 256 4096 65536 --steps 10 --repeats 5 \
       --json $S/friction_cone.json ;;
     nstep3) grid nstep3 diagnosis --variants default-nstep3 ;;
