@@ -268,14 +268,15 @@ LAST = "-last"
 """Suffix of our online actor's curve beside the shipped (averaged) one's."""
 
 
-def train_ours(cfg: C.ExperimentConfig, seeds: list[int], new_run: Callable[[int], Run],
-               score_slots: int, ramp: tuple[float, float, int], packed: bool,
+def train_ours(cfg: C.ExperimentConfig, score_env: Any, seeds: list[int],
+               new_run: Callable[[int], Run], score_slots: int, ramp: tuple[float, float, int],
+               packed: bool,
                emit: Callable[[str, list[dict[str, Any]]], None]) -> None:
     """Our trainer: one agent per seed, the chunk program compiled once and reused; or, packed,
     all seeds as agents of one program (each seed's clock is then the pack's). Scored: the
     shipped policy, and where that is an average of the actor also the online actor (suffix
-    LAST: how much of the time to quality is the average's lag). `emit(suffix, rows)` gets the
-    rows so far after each seed."""
+    LAST: how much of the time to quality is the average's lag), on `score_env`. `emit(suffix,
+    rows)` gets the rows so far after each seed."""
     pack = build_pack(single(cfg))
     trainer = pack.trainer
     spec0 = jax.tree.map(lambda x: x[0], pack.specs)
@@ -286,7 +287,7 @@ def train_ours(cfg: C.ExperimentConfig, seeds: list[int], new_run: Callable[[int
     actors: dict[str, Callable[[Any], Any]] = {"": lambda st: st.agent.shipped_params}
     if cfg.agent.policy_average_steps > 0:
         actors[LAST] = lambda st: st.agent.policy_params
-    score = ramp_errors(measured_env(cfg, pack.env), act, ramp)
+    score = ramp_errors(score_env, act, ramp)
     compiled, compile_s, rows = None, 0.0, {k: [] for k in actors}
     for group in [list(seeds)] if packed else [[s] for s in seeds]:
         runs = {k: [new_run(seed) for seed in group] for k in actors}
@@ -584,6 +585,7 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
     cfg = C.override(base, sets)
     ramp = SMOKE_RAMP if args.smoke else RAMP
     env = make_env(cfg)
+    score_env = measured_env(cfg, env)  # every trainer's ramp and the Controller's
     sac_set = SAC | (SMOKE_SAC if args.smoke else {}) | parse_sets(args.sac)
     ppo_set = PPO | (SMOKE_PPO if args.smoke else {}) | parse_sets(args.ppo)
     if envs:
@@ -597,8 +599,7 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
 
     payload: dict[str, Any] = {"info": device_info(), "args": vars(args),
                                "ramp": list(ramp), "episode_steps": env.robot.episode_steps,
-                               **controller_reference(measured_env(cfg, env), ramp),
-                               "trainers": {}}
+                               **controller_reference(score_env, ramp), "trainers": {}}
 
     def summarized() -> dict[str, Any]:  # a JSON-clean copy with the metrics
         return summarize(json.loads(json.dumps(payload, default=list)))
@@ -612,11 +613,11 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
     for name in args.trainers:
         if name == "ours":
             settings: dict[str, Any] = C.to_dict(cfg)
-            train_ours(cfg, args.seeds, new_run, slots, ramp, args.pack_ours,
+            train_ours(cfg, score_env, args.seeds, new_run, slots, ramp, args.pack_ours,
                        emitter(args.ours_label, settings))
         else:
             settings = sac_set if name == "sac" else ppo_set
-            train_brax(name, env, measured_env(cfg, env), settings, args.seeds, new_run, slots, ramp,
+            train_brax(name, env, score_env, settings, args.seeds, new_run, slots, ramp,
                        functools.partial(emitter(name, settings), ""))
     return summarized()
 
