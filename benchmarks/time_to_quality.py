@@ -34,7 +34,8 @@ clock then the pack's, no faster than one agent alone; the JSON is rewritten aft
 Common to all: the env is `packs.make_env(config)` (the brax interface with action_dim 4), the
 episode length is the robot's (100 control steps), `--envs` replaces every trainer's env count;
 the ramp is driven on `packs.measured_env` (the nominal robot where the config randomises, as
-every ramp of the project).
+every ramp of the project); `--score-set` changes the scoring robot alone (a cheaper robot in
+training, e.g. half the physics rate, scored on the default one).
 
 Evaluation: every `--eval-every-s` seconds of training clock the current policy parameters are
 copied to the host (a snapshot, plus one at 0 s and one at the end); after each training run
@@ -551,6 +552,10 @@ def main(argv: list[str] | None = None) -> None:
                     help="our trainer's name in the JSON and figure (to merge several of our configs)")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="override a field of our config")
+    ap.add_argument("--score-set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="override a field of our config for the scoring robot only (the ramp of "
+                         "every trainer and the Controller's), e.g. train at robot.physics_hz=300 "
+                         "and score at 600")
     ap.add_argument("--sac", action="append", default=[], metavar="KEY=VALUE",
                     help="override a sac.train argument or network.FIELD")
     ap.add_argument("--ppo", action="append", default=[], metavar="KEY=VALUE",
@@ -575,6 +580,26 @@ def main(argv: list[str] | None = None) -> None:
         figure(payload, args.png)
 
 
+def scoring_env(cfg: C.ExperimentConfig, env: Any, score_sets: list[str]) -> Any:
+    """The robot every ramp is driven on: `measured_env` of the trainer's config, or of that
+    config with `score_sets` applied, which must keep the trainer's observation and action sizes
+    and episode length (a policy trained on one robot, scored on another)."""
+    if not score_sets:
+        return measured_env(cfg, env)
+    score_cfg = C.override(cfg, score_sets)
+    score = measured_env(score_cfg, make_env(score_cfg))
+    for name in ("observation_size", "action_size"):
+        if getattr(score, name) != getattr(env, name):
+            raise SystemExit(f"--score-set {' '.join(score_sets)}: the scoring robot's {name} is "
+                             f"{getattr(score, name)}, the trainer's {getattr(env, name)}; "
+                             "only settings that keep the policy's inputs and outputs are allowed")
+    if score.robot.episode_steps != env.robot.episode_steps:
+        raise SystemExit(f"--score-set {' '.join(score_sets)}: the scoring episode has "
+                         f"{score.robot.episode_steps} control steps, the trainer's "
+                         f"{env.robot.episode_steps}; keep the control rate and episode length")
+    return score
+
+
 def measure(args: argparse.Namespace) -> dict[str, Any]:
     """Train every requested trainer for every seed and score the snapshots."""
     base = C.load(args.config) if args.config else C.override(C.ExperimentConfig(),
@@ -585,7 +610,7 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
     cfg = C.override(base, sets)
     ramp = SMOKE_RAMP if args.smoke else RAMP
     env = make_env(cfg)
-    score_env = measured_env(cfg, env)  # every trainer's ramp and the Controller's
+    score_env = scoring_env(cfg, env, args.score_set)  # every trainer's ramp and the Controller's
     sac_set = SAC | (SMOKE_SAC if args.smoke else {}) | parse_sets(args.sac)
     ppo_set = PPO | (SMOKE_PPO if args.smoke else {}) | parse_sets(args.ppo)
     if envs:

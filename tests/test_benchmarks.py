@@ -20,6 +20,7 @@ from benchmarks.time_to_quality import (
     merge,
     ramp_errors,
     run_metrics,
+    scoring_env,
     summarize,
     time_to_stay,
     time_to_threshold,
@@ -163,6 +164,21 @@ def test_ramp_scoring_in_cpu_blocks_keeps_each_snapshot_in_its_place(env, monkey
     rest, full, rest2 = score(jnp.array([-1.0, 1.0, -1.0]))
     assert rest == pytest.approx(1.5, abs=2e-3) and rest2 == rest
     assert full < 1.0
+
+
+def test_scoring_robot_can_differ_from_the_trainers_only_where_the_policy_fits():
+    """--score-set: train at 300 Hz physics, score at the default 600 Hz (10 Hz control: 30 and 60
+    substeps); a scoring episode of another length is refused, naming it."""
+    from kamma_jax import config as C
+    from kamma_jax.packs import make_env
+
+    cfg = C.override(C.ExperimentConfig(), ["robot.physics_hz=300"])
+    env = make_env(cfg)
+    assert scoring_env(cfg, env, []) is env
+    score = scoring_env(cfg, env, ["robot.physics_hz=600"])
+    assert (env.robot.substeps, score.robot.substeps) == (30, 60)
+    with pytest.raises(SystemExit, match="scoring episode has 50 control steps, the trainer's 100"):
+        scoring_env(cfg, env, ["robot.episode_steps=50"])
 
 
 def _ttq_part(path: Path, trainers: dict[str, dict]) -> str:

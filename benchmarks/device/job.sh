@@ -93,6 +93,9 @@
 # STEPS env steps instead of 300 k (e.g. ttq-handover-100000:200): the crossing follows the
 # hand-over (RESULTS.md §8); does an earlier one keep the learner at the Controller (at small size
 # half the hand-over tracked worse at the end, results/small-cpu-upd32-handover10k)?
+# ttq-300hz: ours at the default's shape trained at half the physics rate (30 substeps a control
+# step, not 60), scored on the default 600 Hz robot (--score-set): the physics is about half an
+# iteration (RESULTS.md §8); 300 Hz moves the Controller's ramp by 5e-5 m/s (envs/PHYSICS.md).
 # Shift suites and sim2sim run on the CPU from the policies that come back
 # (kamma_jax.packs.load_run). A grid step NAME:N trains N seeds instead of the grid's own count
 # (e.g. 4d:5). Each step's log and results land in /tmp/res/NAME; queue.log says what started
@@ -182,6 +185,8 @@ for s in $(cat $S/steps); do
       --set schedule.trigger=$([ $t = early ] && echo earliest || echo performance) ;;
     ttq-handover-*) e=${s%%:*}; e=${e##*-}; ttq_shape ${s%%:*} ours-handover-$e 256 64 \
       --set schedule.decay_steps=$e --set curriculum.horizon_steps=$e ;;
+    ttq-300hz) ttq_shape ${s%%:*} ours-300hz 256 64 --set robot.physics_hz=300 \
+      --score-set robot.physics_hz=600 ;;
     ttq-fastsac) ttq_shape ttq-fastsac ours-fastsac 4096 8 --set agent.batch_size=8192 ;;
     ttq-sac-*|ttq-ppo-*) t=${s%%:*}; t=${t#ttq-}; step ${s%%:*} python3 -m benchmarks.time_to_quality \
       --trainers ${t%%-*} --seeds ${t#*-} --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
