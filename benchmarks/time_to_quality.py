@@ -90,7 +90,7 @@ from benchmarks.common import SMOKE_CONFIG, CompileSpans, device_info, print_tab
 from kamma_jax import config as C
 from kamma_jax.envs import full_torque_bound
 from kamma_jax.evaluate import RAMP, episode_metrics, map_agents, ramp_commands, rollout
-from kamma_jax.packs import build_pack, make_env, measured_env, single
+from kamma_jax.packs import build_pack, make_env, measured_env, nominal_env, single
 from kamma_jax.trainer import AgentSpec, stack_specs
 
 TRAINERS = ("ours", "sac", "ppo")
@@ -586,8 +586,7 @@ def scoring_env(cfg: C.ExperimentConfig, env: Any, score_sets: list[str]) -> Any
     and episode length (a policy trained on one robot, scored on another)."""
     if not score_sets:
         return measured_env(cfg, env)
-    score_cfg = C.override(cfg, score_sets)
-    score = measured_env(score_cfg, make_env(score_cfg))
+    score = nominal_env(C.override(cfg, score_sets))  # measured_env's robot, built once
     for name in ("observation_size", "action_size"):
         if getattr(score, name) != getattr(env, name):
             raise SystemExit(f"--score-set {' '.join(score_sets)}: the scoring robot's {name} is "
