@@ -582,8 +582,8 @@ def main(argv: list[str] | None = None) -> None:
 
 def scoring_env(cfg: C.ExperimentConfig, env: Any, score_sets: list[str]) -> Any:
     """The robot every ramp is driven on: `measured_env` of the trainer's config, or of that
-    config with `score_sets` applied, which must keep the trainer's observation and action sizes
-    and episode length (a policy trained on one robot, scored on another)."""
+    config with `score_sets` applied, which must keep the trainer's observation and action sizes,
+    control rate and episode length (a policy trained on one robot, scored on another)."""
     if not score_sets:
         return measured_env(cfg, env)
     score = nominal_env(C.override(cfg, score_sets))  # measured_env's robot, built once
@@ -592,10 +592,12 @@ def scoring_env(cfg: C.ExperimentConfig, env: Any, score_sets: list[str]) -> Any
             raise SystemExit(f"--score-set {' '.join(score_sets)}: the scoring robot's {name} is "
                              f"{getattr(score, name)}, the trainer's {getattr(env, name)}; "
                              "only settings that keep the policy's inputs and outputs are allowed")
-    if score.robot.episode_steps != env.robot.episode_steps:
-        raise SystemExit(f"--score-set {' '.join(score_sets)}: the scoring episode has "
-                         f"{score.robot.episode_steps} control steps, the trainer's "
-                         f"{env.robot.episode_steps}; keep the control rate and episode length")
+    for name, what in (("control_hz", "control rate is {} Hz"),
+                       ("episode_steps", "episode has {} control steps")):
+        mine, theirs = getattr(score.robot, name), getattr(env.robot, name)
+        if mine != theirs:
+            raise SystemExit(f"--score-set {' '.join(score_sets)}: the scoring {what.format(mine)}, "
+                             f"the trainer's {theirs}; keep the control rate and episode length")
     return score
 
 

@@ -168,7 +168,7 @@ def test_ramp_scoring_in_cpu_blocks_keeps_each_snapshot_in_its_place(env, monkey
 
 def test_scoring_robot_can_differ_from_the_trainers_only_where_the_policy_fits():
     """--score-set: train at 300 Hz physics, score at the default 600 Hz (10 Hz control: 30 and 60
-    substeps); a scoring episode of another length is refused, naming it."""
+    substeps); a scoring episode of another length or control rate is refused, naming it."""
     from kamma_jax import config as C
     from kamma_jax.packs import make_env
 
@@ -179,6 +179,8 @@ def test_scoring_robot_can_differ_from_the_trainers_only_where_the_policy_fits()
     assert (env.robot.substeps, score.robot.substeps) == (30, 60)
     with pytest.raises(SystemExit, match="scoring episode has 50 control steps, the trainer's 100"):
         scoring_env(cfg, env, ["robot.episode_steps=50"])
+    with pytest.raises(SystemExit, match="scoring control rate is 20 Hz, the trainer's 10"):
+        scoring_env(cfg, env, ["robot.control_hz=20"])
 
 
 def _ttq_part(path: Path, trainers: dict[str, dict]) -> str:
