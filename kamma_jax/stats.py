@@ -155,7 +155,9 @@ EPISODE_SUBSETS = {"all": "all ramp episodes",
                    "off-centre": f"the episodes with |v_cmd - 1.5| > {OFF_CENTRE:g} m/s"}
 CLAIM_METRICS = {"tracking_error": "per-seed mean tracking error",
                  "smoothness": "per-seed mean smoothness",
-                 "collapsed": "per seed 1 if collapsed, else 0"}
+                 "collapsed": "per seed 1 if collapsed, else 0",
+                 "handover_episode": "per seed the training episode at which p reached its floor "
+                                     "(never: later than any)"}
 
 THESIS_CLAIMS = (
     Claim("2D KA-DDPG beats 1D", "ka-ddpg-2d", "ka-ddpg-1d", "tracking_error"),
@@ -170,6 +172,24 @@ THESIS_CLAIMS = (
     Claim("FIFO smooths BD", "kamma-bd-fifo", "kamma-bd", "smoothness"),
 )
 """The orderings of SPEC §8 that the thesis reports, as data."""
+
+ADAPTIVE_OPTIONS = {"kamma": ("kamma-sched", "kamma-early", "kamma-q", "kamma-all"),
+                    "kamma-gv": ("kamma-gv-sched", "kamma-gv-early", "kamma-gv-cur", "kamma-gv-q",
+                                 "kamma-gv-all")}
+"""configs/grids/adaptive.yaml's rows: each fixed-clock variant and its adaptive options."""
+HANDS_OVER_ON_ITS_OWN = ("-sched", "-early", "-all")
+"""The options whose p follows the learner, so that hand-over can come sooner than the clock's."""
+
+ADAPTIVE_CLAIMS = tuple(
+    claim for clock, options in ADAPTIVE_OPTIONS.items() for option in options for claim in (
+        Claim(f"{option} tracks better than the fixed clock", option, clock, "tracking_error"),
+        *([Claim(f"{option} hands over sooner than the fixed clock", option, clock,
+                 "handover_episode")] if option.endswith(HANDS_OVER_ON_ITS_OWN) else [])))
+"""Issue 13's questions to the adaptive grid: does an option track better than its clock row, and
+does it hand the expert over in fewer episodes."""
+
+CLAIMS = THESIS_CLAIMS + ADAPTIVE_CLAIMS
+"""Every ordering `orderings_md` judges where a grid holds both of its variants."""
 
 
 def episode_mask(results: dict[str, Any], subset: str) -> np.ndarray:
@@ -189,6 +209,8 @@ def claim_scores(results: dict[str, Any], claim: Claim, variant: str) -> np.ndar
     if claim.metric == "collapsed":
         te = seed_means(row["tracking_error"])
         return collapsed(te, results["controller"]["tracking_error"]).astype(float)
+    if claim.metric == "handover_episode":
+        return np.array([np.inf if e is None else e for e in row["handover_episode"]], float)
     return seed_means(row[claim.metric], mask)
 
 
@@ -207,6 +229,8 @@ def judge(results: dict[str, Any], claim: Claim, reps: int = REPS) -> dict[str, 
 def _scores(x: np.ndarray, metric: str) -> str:
     if metric == "collapsed":
         return f"{int(x.sum())}/{len(x)} collapsed"
+    if metric == "handover_episode":
+        return ", ".join("never" if np.isinf(v) else f"{v:.0f}" for v in x)
     return ", ".join(f"{v:.3g}" for v in x)
 
 
@@ -218,10 +242,10 @@ def seeds_line(results: dict[str, Any]) -> str:
     return "seeds per variant: " + ", ".join(f"{n} {k}" for n, k in counts.items())
 
 
-def orderings_md(results: dict[str, Any], claims: tuple[Claim, ...] = THESIS_CLAIMS,
+def orderings_md(results: dict[str, Any], claims: tuple[Claim, ...] = CLAIMS,
                  reps: int = REPS) -> str:
     """The claims judged on a grid's results, with every rule written out."""
-    title = f"# Thesis orderings on the {results['grid']} grid: {seeds_line(results)}"
+    title = f"# Orderings on the {results['grid']} grid: {seeds_line(results)}"
     held = results["variants"]
     judged = [c for c in claims if c.a in held and c.b in held]
     if not judged:
