@@ -158,8 +158,9 @@ for s in $(cat $S/steps); do
     throughput) step throughput python3 -m benchmarks.trainer_throughput --envs 256 --updates 64 16 \
       --iterations 20 --json $S/trainer_throughput.json ;;
     cmdbuf) for v in "default|" "while|FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE" "none|"; do
-        f=; [ "${v%%|*}" = default ] || f="--xla_gpu_enable_command_buffer=${v#*|}"
-        step cmdbuf-${v%%|*} env XLA_FLAGS="${XLA_FLAGS:-} $f" python3 -m benchmarks.trainer_throughput \
+        e=(); [ "${v%%|*}" = default ] \
+          || e=("XLA_FLAGS=${XLA_FLAGS:+$XLA_FLAGS }--xla_gpu_enable_command_buffer=${v#*|}")
+        step cmdbuf-${v%%|*} env "${e[@]}" python3 -m benchmarks.trainer_throughput \
           --envs 256 --updates 64 --agents 1 --iterations 20 --json $S/cmdbuf_${v%%|*}.json; done ;;
     cone) step cone python3 -m benchmarks.friction_cone --envs 256 4096 65536 --steps 10 --repeats 5 \
       --json $S/friction_cone.json ;;
