@@ -42,7 +42,7 @@
 # either (25 agents, two programs);
 # adaptive4d, adaptivegv: issue 13's adaptive grid (configs/grids/adaptive.yaml) in its two packs
 # (50 and 60 agents, ~17-23 min each: more than one call); adaptive4d-a/-b, adaptivegv-a/-b: the
-# same in halves of 20-30 agents (~8-12 min each, one call; join them with
+# same in halves of 20-30 agents (30 agents: 914 s on an H100, 2026-12-24, two calls; join them with
 # python -m kamma_jax.merge adaptive --out DIR PARTS): -a the clock, the triggered schedule and
 # the clock or sooner; -b the Q-filter, all combined (and GV's triggered curriculum).
 # il: KAMMA-IL on the project default with and without the pre-activation penalty (10 agents,
