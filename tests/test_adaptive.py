@@ -241,6 +241,17 @@ def test_the_adaptive_grid_loads_into_one_program():
     all_ = v["kamma-gv-all"]
     assert (all_.schedule.trigger, all_.curriculum.trigger, all_.agent.expert_q_filter) == (
         "performance", "performance", True)
+    # kamma_jax.stats judges every option against its clock row, and hand-over where p is not
+    # the clock's.
+    from kamma_jax import stats
+
+    judged = {(c.a, c.b, c.metric) for c in stats.ADAPTIVE_CLAIMS}
+    clock_of = {n: "kamma-gv" if v[n].curriculum.kind == "gv" else "kamma" for n in v}
+    options = set(v) - {"kamma", "kamma-gv"}
+    assert {(a, b) for a, b, m in judged if m == "tracking_error"} == {(n, clock_of[n])
+                                                                        for n in options}
+    assert {a for a, b, m in judged if m == "handover_episode"} == {
+        n for n in options if v[n].schedule.trigger != "clock"}
 
 
 # One program: a clock KAMMA agent, a triggered one (schedule and GV curriculum, thresholds so
