@@ -13,8 +13,11 @@ so many seeds and variants train in one compiled program.
 
 With `probe.envs` > 0 (static: packed agents agree on it) every agent also steps its probe pairs
 (`kamma_jax/handover.py`): the evidence of the performance-triggered schedule and curriculum.
-Probe transitions are never stored and draw their randomness from a key folded off the
-iteration's, so a clock-driven agent trains exactly as without probes.
+They step in the same physics call as the agent's own envs (the 60-substep scan is
+latency-bound at these batch sizes, so separate calls for the learner and Controller twins
+doubled an iteration on a GPU), acting on the iteration's starting policy. Probe transitions
+are never stored and draw their randomness from a key folded off the iteration's, so a
+clock-driven agent trains as without probes, up to the physics' rounding at another batch size.
 """
 
 from __future__ import annotations
@@ -175,6 +178,19 @@ def agent_map(fn: Callable[..., Any], mesh: Mesh | None) -> Callable[..., Any]:
     return jax.shard_map(batched, mesh=mesh, in_specs=agents, out_specs=agents, check_vma=False)
 
 
+def _concat_rows(trees: tuple[Any, ...]) -> Any:
+    """The trees' leaves joined along the leading (env) axis."""
+    return jax.tree.map(lambda *xs: jnp.concatenate(xs), *trees)
+
+
+def _split_rows(tree: Any, sizes: tuple[int, int]) -> tuple[Any, Any, Any]:
+    """`tree` cut along the leading axis into its first sizes[0] rows, the next sizes[1], and
+    the rest (the inverse of `_concat_rows` for the agent's envs and its two probe twins)."""
+    a, b = sizes
+    return (jax.tree.map(lambda x: x[:a], tree), jax.tree.map(lambda x: x[a:a + b], tree),
+            jax.tree.map(lambda x: x[a + b:], tree))
+
+
 def _select_rows(done: jax.Array, fresh: Any, old: Any) -> Any:
     """Per env, the fresh value where `done`, else the old one."""
     def pick(f, o):
@@ -264,18 +280,20 @@ class Trainer:
         return handover.Probes(envs, envs, handover.start_offsets(
             self.probe_pairs, self.episode_steps), zeros, zeros)
 
-    def _step_probes(self, spec: AgentSpec, policy: PolicyParams, adaptive: handover.Adaptive,
-                     key: jax.Array, step: jax.Array,
-                     agents: int) -> tuple[handover.Adaptive, dict]:
-        """Step every probe pair once, reset those due, and let the triggers decide."""
-        probes = adaptive.probes
-        a_learner = self.deterministic_action(policy, spec, probes.learner.obs)
-        learner = self._step_envs(agents, probes.learner, a_learner)
-        controller = self._step_envs(agents, probes.controller,
-                                     jax.vmap(self.env.expert_action)(probes.controller.obs))
+    def _probe_actions(self, spec: AgentSpec, policy: PolicyParams,
+                       probes: handover.Probes) -> tuple[jax.Array, jax.Array]:
+        """The brax actions of the learner twins (noise-free policy) and the Controller twins."""
+        return (self.deterministic_action(policy, spec, probes.learner.obs),
+                jax.vmap(self.env.expert_action)(probes.controller.obs))
+
+    def _decide_probes(self, spec: AgentSpec, adaptive: handover.Adaptive, learner: Any,
+                       controller: Any, key: jax.Array,
+                       step: jax.Array) -> tuple[handover.Adaptive, dict]:
+        """Fold the stepped probe pairs into their episodes, reset those due, and let the
+        triggers decide."""
         finished, mean_l, mean_c, restart, probes = handover.probe_episodes(
-            probes, learner.metrics["abs_e_v"], controller.metrics["abs_e_v"], learner.done,
-            controller.done)
+            adaptive.probes, learner.metrics["abs_e_v"], controller.metrics["abs_e_v"],
+            learner.done, controller.done)
         fresh = self._reset_envs(spec, key, step, adaptive.level, self.probe_pairs)
         probes = probes.replace(learner=_select_rows(restart, fresh, learner),
                                 controller=_select_rows(restart, fresh, controller))
@@ -334,7 +352,16 @@ class Trainer:
         q_learner = self.ddpg.q_value(agent0, obs, mu, spec.core, seen)
         preferred = (q_expert > q_learner) | (ts.replay.size < self.learning_starts)
         u, expert_acts = learners.act(spec.rule, k_mask, p, u_agent, u_expert, preferred)
-        nxt = self._step_envs(agents, ts.env_state, 2.0 * (u @ spec.embed) - 1.0)
+        action = 2.0 * (u @ spec.embed) - 1.0
+        if self.probe_pairs:
+            probes = ts.adaptive.probes
+            states = (ts.env_state, probes.learner, probes.controller)
+            actions = (action, *self._probe_actions(spec, agent0.policy_params, probes))
+            nxt, probe_l, probe_c = _split_rows(
+                self._step_envs(agents, _concat_rows(states), jnp.concatenate(actions)),
+                (self.num_envs, self.probe_pairs))
+        else:
+            nxt = self._step_envs(agents, ts.env_state, action)
         r_env = nxt.reward
         # The noise-free policy's own chatter on training states (see `policy_change` below).
         change = (self.ddpg.policy(agent0.policy_params, nxt.obs) - mu) * spec.action_mask
@@ -376,9 +403,8 @@ class Trainer:
         env_steps = ts.env_steps + self.num_envs
         adaptive, probe_metrics = ts.adaptive, {}
         if self.probe_pairs:
-            adaptive, probe_metrics = self._step_probes(
-                spec, agent.policy_params, adaptive, jax.random.fold_in(ts.key, 1), env_steps,
-                agents)
+            adaptive, probe_metrics = self._decide_probes(
+                spec, adaptive, probe_l, probe_c, jax.random.fold_in(ts.key, 1), env_steps)
         cur_state = curricula.state(spec.curriculum, ts.env_steps, ts.adaptive.level)
         adaptive = handover.track(adaptive, p, schedules.floor(spec.schedule),
                                   cur_state["curriculum_progress"], ts.episodes)

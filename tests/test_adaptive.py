@@ -332,7 +332,11 @@ def test_resume_from_a_checkpoint_with_probes_is_exact(mixed):
         np.testing.assert_array_equal(a, b)
 
 
-def test_clock_agents_train_exactly_as_without_probes(mixed):
+def test_clock_agents_train_as_without_probes(mixed):
+    """The probe twins step in the agent's own physics call, so its batch is larger and MJX
+    rounds differently (~1e-7 per step, grown by 50 iterations of learning to 1.4e-3 at most
+    here, in the stored actions); one of the agent's envs swapped for a probe twin moves the
+    first network leaf by 0.02, a probe transition stored whole replay rows by O(0.1-1)."""
     from kamma_jax.packs import make_env
     from kamma_jax.trainer import AgentSpec, Trainer, stack_specs
 
@@ -349,4 +353,4 @@ def test_clock_agents_train_exactly_as_without_probes(mixed):
         for a, b in zip(leaves(jax.tree.map(pick, (state.agent, state.replay, state.env_state))),
                         leaves(jax.tree.map(pick, (probed.agent, probed.replay,
                                                    probed.env_state))), strict=True):
-            np.testing.assert_array_equal(a, b)
+            np.testing.assert_allclose(a, b, rtol=1e-3, atol=3e-3)

@@ -66,6 +66,10 @@
 # 4,096 envs (RESULTS.md §3: PPO was cut off on 2026-12-15, so it runs first now; a few minutes each).
 # bdreplay: configs/grids/bd-replay.yaml, KAMMA-BD with 1 M, 200 k and 10 k replay (30 agents,
 # ~10 min): does dropping the early, expert-era transitions end its late rise between the modes?
+# throughput-probes: benchmarks.trainer_throughput at the default's shape (256 envs, 64 updates)
+# for 1, 3 and 30 agents, without and with 16 probe pairs (~4 min): what the triggered hand-over's
+# probes cost now that they step in the agents' own physics call (they doubled an iteration when
+# they had calls of their own; docs/adaptive.md).
 # pack180: benchmarks.pack_scaling at 1 and 180 agents (~4 min; RESULTS.md §9's missing row).
 # readme: the README's main command on its own (one agent), timed; its run lands in /tmp/res/readme.
 # ttq-ours, ttq-sac-SEED, ttq-ppo-SEED: issue 11's time to quality (benchmarks/RESULTS.md §8) at
@@ -157,6 +161,8 @@ for s in $(cat $S/steps); do
       --variants sphere:4:8 sphere:1:4 --json $S/env_newton.json ;;
     throughput) step throughput python3 -m benchmarks.trainer_throughput --envs 256 --updates 64 16 \
       --iterations 20 --json $S/trainer_throughput.json ;;
+    throughput-probes) step throughput-probes python3 -m benchmarks.trainer_throughput --envs 256 \
+      --updates 64 --agents 1 3 30 --probes 0 16 --iterations 20 --json $S/trainer_throughput_probes.json ;;
     cmdbuf) for v in "default|" "while|FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE" "none|"; do
         e=(); [ "${v%%|*}" = default ] \
           || e=("XLA_FLAGS=${XLA_FLAGS:+$XLA_FLAGS }--xla_gpu_enable_command_buffer=${v#*|}")
