@@ -67,7 +67,7 @@
 # bdreplay: configs/grids/bd-replay.yaml, KAMMA-BD with 1 M, 200 k and 10 k replay (30 agents,
 # ~10 min): does dropping the early, expert-era transitions end its late rise between the modes?
 # throughput-probes: benchmarks.trainer_throughput at the default's shape (256 envs, 64 updates)
-# for 1, 3 and 30 agents, without and with 16 probe pairs (~4 min): what the triggered hand-over's
+# for 1, 3 and 30 agents, without and with 16 probe pairs (~7 min: six compiles): what the triggered hand-over's
 # probes cost now that they step in the agents' own physics call (they doubled an iteration when
 # they had calls of their own; docs/adaptive.md).
 # pack180: benchmarks.pack_scaling at 1 and 180 agents (~4 min; RESULTS.md §9's missing row).
