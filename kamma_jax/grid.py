@@ -209,10 +209,13 @@ def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bo
                 "q_mean_range": [[float(x.min()), float(x.max())] if x.size else None for x in q],
                 "q_mean_final": [float(x[-1]) if x.size else None for x in q],
                 **{k: [first_episode(hist[j], k) for j in idx] for k in HANDOVER_KEYS},
+                FINAL_HANDOVER_KEY: [final_handover_episode(hist[j], p_floor(grid.variants[n]))
+                                     for j in idx],
                 "stability": {"per_seed": grades,
                               "grade": max(grades, key=GRADE_ORDER.index)}}
     results["wall_s"] = time.perf_counter() - t0
     results["device"] = device_summary()  # this process's; a reused pack's is its "trained_on"
+    keep_earlier_times(results, out / "results.json")
     if distributed.primary():  # every process holds the same results: one writes them
         write_text(out / "results.json", json.dumps(_jsonable(results), indent=1))
         write_text(out / "tables.md", tables_md(results, grid.tables))
@@ -220,9 +223,50 @@ def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bo
     return results
 
 
+def keep_earlier_times(results: dict[str, Any], earlier_path: Path) -> None:
+    """Where `earlier_path` (the results.json this grid wrote before) exists: a reused pack keeps
+    the wall time its earlier entry holds, and where every pack was reused (only the tables made
+    again) the grid keeps its earlier wall time and device, those of the process that trained."""
+    if not earlier_path.is_file():
+        return
+    earlier = json.loads(earlier_path.read_text())
+    walls = {p.get("run_dir"): p.get("wall_s") for p in earlier.get("packs", [])}
+    for p in results["packs"]:
+        if p["reused"] and walls.get(p["run_dir"]) is not None:
+            p["wall_s"] = walls[p["run_dir"]]
+    if all(p["reused"] for p in results["packs"]):
+        results.update({k: earlier[k] for k in ("wall_s", "device") if k in earlier})
+
+
 HANDOVER_KEYS = ("handover_episode", "curriculum_full_episode")
 """Per seed in results.json: the first training episode at which p reached its floor (the
 expert fully handed over) and the curriculum its full width; None: never (docs/adaptive.md)."""
+
+
+FINAL_HANDOVER_KEY = "handover_final_episode"
+"""Per seed in results.json: the training episode from which p stayed at its floor to the end
+(None: above it at the end). A performance-triggered p can reach its floor and rise again when
+the learner falls behind, so this, not the first arrival, is when the expert left for good."""
+
+
+def p_floor(cfg: C.ExperimentConfig) -> float:
+    """The p at which a variant's expert counts as handed over (`schedules.floor`)."""
+    from kamma_jax import schedules
+    return float(schedules.floor(schedules.Schedule.from_config(cfg.schedule)))
+
+
+def final_handover_episode(hist: dict[str, np.ndarray], floor: float) -> int | None:
+    """Training episodes done at the end of the last chunk whose closing p was above `floor` (0:
+    never above; None: above at the end, or p not logged). Chunk ends only: a rise and return
+    inside one chunk is not seen."""
+    from kamma_jax.handover import FLOOR_TOLERANCE
+    p, episodes = hist.get("expert_weight_end"), hist.get("episodes")
+    if p is None or episodes is None or not p.size:
+        return None
+    above = np.flatnonzero(p > floor + FLOOR_TOLERANCE)
+    if not above.size:
+        return 0
+    return None if above[-1] == p.size - 1 else int(episodes[above[-1]])
 
 
 def first_episode(hist: dict[str, np.ndarray], key: str) -> int | None:
@@ -285,18 +329,22 @@ def command_gap_md(results: dict[str, Any], tables: dict[str, list[str]]) -> str
 def handover_md(results: dict[str, Any], tables: dict[str, list[str]]) -> str:
     """Per table, how many seeds handed the expert over and reached the full curriculum, and
     at which training episode (median over the seeds that did)."""
-    lines = ["## Hand-over", "", "Seeds whose p reached its floor (expert fully handed over) and "
-             "whose curriculum reached its full width, with the median training episode at "
-             "which they did (— none did).", "",
-             "| Method | Handed over | Episode (median) | Full curriculum | Episode (median) |",
-             "|---|---|---|---|---|"]
+    lines = ["## Hand-over", "", "Seeds whose p reached its floor (expert handed over), whose p "
+             "stayed there from some episode to the end (handed over for good: a triggered p can "
+             "rise again when the learner falls behind; seen at chunk ends), and whose curriculum "
+             "reached its full width, each with the median training episode at which they did "
+             "(— none did).", "",
+             "| Method | Handed over | Episode (median) | For good | From episode (median) "
+             "| Full curriculum | Episode (median) |",
+             "|---|---|---|---|---|---|---|"]
     for n, r in learner_rows(results, tables):
         if HANDOVER_KEYS[0] not in r:
             continue
         cells = []
-        for k in HANDOVER_KEYS:
-            eps = [e for e in r[k] if e is not None]
-            cells += [f"{len(eps)}/{len(r[k])}", f"{np.median(eps):.0f}" if eps else "—"]
+        for k in (HANDOVER_KEYS[0], FINAL_HANDOVER_KEY, HANDOVER_KEYS[1]):
+            eps = [e for e in r.get(k, ()) if e is not None]
+            cells += [f"{len(eps)}/{len(r[k])}" if k in r else "—",
+                      f"{np.median(eps):.0f}" if eps else "—"]
         lines.append(f"| {n} | " + " | ".join(cells) + " |")
     return "\n".join(lines + [""])
 

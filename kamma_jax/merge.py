@@ -27,7 +27,7 @@ from kamma_jax import config as C
 from kamma_jax import plots, stats
 from kamma_jax.errors import ArgumentParser, UserError, finish, reading_input, run_command
 from kamma_jax.evaluate import GRADE_ORDER, METRICS
-from kamma_jax.grid import HANDOVER_KEYS, load_grid, tables_md
+from kamma_jax.grid import FINAL_HANDOVER_KEY, HANDOVER_KEYS, load_grid, tables_md
 from kamma_jax.rundir import write_text
 
 IGNORED_FIELDS = ("name", "description")
@@ -121,7 +121,7 @@ def same_protocol(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
 
 
 PER_SEED_KEYS = ("seeds", "agents", "seed_run_dirs", *METRICS, "convergence_episode",
-                 "q_mean_range", "q_mean_final", *HANDOVER_KEYS)
+                 "q_mean_range", "q_mean_final", *HANDOVER_KEYS, FINAL_HANDOVER_KEY)
 """A grid variant's lists with one entry per seed (kamma_jax.grid.run_grid), joined in order."""
 
 

@@ -157,7 +157,10 @@ CLAIM_METRICS = {"tracking_error": "per-seed mean tracking error",
                  "smoothness": "per-seed mean smoothness",
                  "collapsed": "per seed 1 if collapsed, else 0",
                  "handover_episode": "per seed the training episode at which p reached its floor "
-                                     "(never: later than any)"}
+                                     "(never: later than any)",
+                 "handover_final_episode": "per seed the training episode from which p stayed at "
+                                           "its floor to the end (never: later than any)"}
+HANDOVER_METRICS = ("handover_episode", "handover_final_episode")
 
 THESIS_CLAIMS = (
     Claim("2D KA-DDPG beats 1D", "ka-ddpg-2d", "ka-ddpg-1d", "tracking_error"),
@@ -183,10 +186,11 @@ HANDS_OVER_ON_ITS_OWN = ("-sched", "-early", "-all")
 ADAPTIVE_CLAIMS = tuple(
     claim for clock, options in ADAPTIVE_OPTIONS.items() for option in options for claim in (
         Claim(f"{option} tracks better than the fixed clock", option, clock, "tracking_error"),
-        *([Claim(f"{option} hands over sooner than the fixed clock", option, clock,
-                 "handover_episode")] if option.endswith(HANDS_OVER_ON_ITS_OWN) else [])))
+        *([Claim(f"{option} hands over for good sooner than the fixed clock", option, clock,
+                 "handover_final_episode")] if option.endswith(HANDS_OVER_ON_ITS_OWN) else [])))
 """Issue 13's questions to the adaptive grid: does an option track better than its clock row, and
-does it hand the expert over in fewer episodes."""
+does it hand the expert over in fewer episodes: for good, since a triggered p that reached its
+floor can rise again (the first arrival is in tables.md's hand-over section)."""
 
 CLAIMS = THESIS_CLAIMS + ADAPTIVE_CLAIMS
 """Every ordering `orderings_md` judges where a grid holds both of its variants."""
@@ -209,8 +213,8 @@ def claim_scores(results: dict[str, Any], claim: Claim, variant: str) -> np.ndar
     if claim.metric == "collapsed":
         te = seed_means(row["tracking_error"])
         return collapsed(te, results["controller"]["tracking_error"]).astype(float)
-    if claim.metric == "handover_episode":
-        return np.array([np.inf if e is None else e for e in row["handover_episode"]], float)
+    if claim.metric in HANDOVER_METRICS:
+        return np.array([np.inf if e is None else e for e in row[claim.metric]], float)
     return seed_means(row[claim.metric], mask)
 
 
@@ -229,7 +233,7 @@ def judge(results: dict[str, Any], claim: Claim, reps: int = REPS) -> dict[str, 
 def _scores(x: np.ndarray, metric: str) -> str:
     if metric == "collapsed":
         return f"{int(x.sum())}/{len(x)} collapsed"
-    if metric == "handover_episode":
+    if metric in HANDOVER_METRICS:
         return ", ".join("never" if np.isinf(v) else f"{v:.0f}" for v in x)
     return ", ".join(f"{v:.3g}" for v in x)
 

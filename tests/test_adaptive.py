@@ -137,6 +137,27 @@ def test_handover_and_full_curriculum_episodes_are_recorded_once():
     assert int(state.handover_episode) == 12 and int(state.curriculum_full_episode) == 12
 
 
+def test_the_hand_over_for_good_is_after_the_last_chunk_that_ended_above_the_floor():
+    from kamma_jax.grid import final_handover_episode, p_floor
+
+    # Chunks of 256 episodes; p at their ends: at the floor after chunk 2, back above at the
+    # end of chunk 3 (the learner fell behind), at the floor from then on: handed over for good
+    # from the 768 episodes done when chunk 4 began.
+    episodes = np.array([256.0, 512, 768, 1024, 1280])
+    hist = {"expert_weight_end": np.array([0.9, 0.0, 0.3, 0.0, 0.0]), "episodes": episodes}
+    assert final_handover_episode(hist, 0.0) == 768
+    # p_min 0.1 is a triggered schedule's floor: 0.1 (to float32 rounding) counts as there.
+    hist["expert_weight_end"] = np.array([0.5, np.float32(0.1), 0.1, 0.1, 0.1])
+    assert final_handover_episode(hist, float(np.float32(0.1))) == 256
+    assert final_handover_episode({**hist, "expert_weight_end": np.zeros(5)}, 0.0) == 0
+    hist["expert_weight_end"] = np.array([0.9, 0.0, 0.0, 0.0, 0.2])
+    assert final_handover_episode(hist, 0.0) is None  # above at the end
+    assert final_handover_episode({"episodes": episodes}, 0.0) is None  # not logged
+    perf = dataclasses.replace(TRIGGERED, schedule=dataclasses.replace(TRIGGERED.schedule,
+                                                                      p_min=0.1))
+    assert p_floor(CFG) == 0.0 and p_floor(perf) == pytest.approx(0.1)
+
+
 def test_curriculum_grows_only_below_the_threshold():
     cfg = CurriculumConfig(kind="gv", trigger="performance", level_step=0.25, advance_ratio=1.0)
     cur = Curriculum.from_config(cfg)
@@ -250,7 +271,7 @@ def test_the_adaptive_grid_loads_into_one_program():
     options = set(v) - {"kamma", "kamma-gv"}
     assert {(a, b) for a, b, m in judged if m == "tracking_error"} == {(n, clock_of[n])
                                                                         for n in options}
-    assert {a for a, b, m in judged if m == "handover_episode"} == {
+    assert {a for a, b, m in judged if m == "handover_final_episode"} == {
         n for n in options if v[n].schedule.trigger != "clock"}
 
 

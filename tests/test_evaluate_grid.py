@@ -101,7 +101,7 @@ def test_grid_writes_every_file(tiny_grid):
         assert (tiny_grid / name).is_file() and (tiny_grid / name).stat().st_size > 100, name
     tables = (tiny_grid / "tables.md").read_text()
     assert "| kamma |" in tables and "| kamma-il |" in tables and "| Controller |" in tables
-    assert "## Hand-over" in tables and "| kamma | 0/1 | — | 1/1 | 0 |" in tables
+    assert "## Hand-over" in tables and "| kamma | 0/1 | — | 0/1 | — | 1/1 | 0 |" in tables
 
 
 def test_eval_json_schema(tiny_grid):
@@ -124,6 +124,7 @@ def test_eval_json_schema(tiny_grid):
     assert set(res["variants"]) == {"kamma", "kamma-il"}
     # p = 1 - t/300k never reaches 0 in 8 episodes; no curriculum is at full width from the start.
     assert res["variants"]["kamma"]["handover_episode"] == [None]
+    assert res["variants"]["kamma"]["handover_final_episode"] == [None]
     assert res["variants"]["kamma"]["curriculum_full_episode"] == [0]
 
 

@@ -160,6 +160,10 @@ def test_grid_rerun_reuses_finished_runs_and_finishes_an_interrupted_one(tiny_gr
     first, again = (json.loads((d / "results.json").read_text())["packs"] for d in (tiny_grid, out))
     assert [p["reused"] for p in first] == [False] and [p["reused"] for p in again] == [True]
     assert again[0]["train_s"] == first[0]["train_s"] > 0
+    # Only the tables were made again: the grid's wall time and device stay the first run's.
+    r_first, r_again = (json.loads((d / "results.json").read_text()) for d in (tiny_grid, out))
+    assert r_again["wall_s"] == r_first["wall_s"] > 0 and r_again["device"] == r_first["device"]
+    assert again[0]["wall_s"] == first[0]["wall_s"] > 0
     # The training device is the pack's own, not the one that re-read it.
     assert (first[0]["trained_on"], again[0]["trained_on"]) == ("cpu", "NVIDIA H200")
     assert "(trained earlier on NVIDIA H200, reused)" in capsys.readouterr().out

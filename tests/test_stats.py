@@ -222,9 +222,12 @@ def test_adaptive_options_are_judged_against_their_clock_row():
     # 0.34, 0.37 (of the four seed pairs it wins 0.34 < 0.35, 0.36, loses 0.37 twice: P = 0.5),
     # hands over at 2048 and 2304 (every pair sooner: P = 1, an interval of [1, 1], reproduced).
     # kamma-sched: one seed never hands over (later than any), the other at 1792: P = 2/4 = 0.5.
-    # kamma-q keeps the clock's p, so only its tracking is judged.
+    # kamma-q keeps the clock's p, so only its tracking is judged. The claims read the hand-over
+    # for good; the first arrival (here 100 episodes earlier) is not judged.
     def row(te, handover):
-        return {"tracking_error": [[v] for v in te], "handover_episode": handover}
+        first = [None if e is None else e - 100 for e in handover]
+        return {"tracking_error": [[v] for v in te], "handover_final_episode": handover,
+                "handover_episode": first}
 
     results = {"grid": "adaptive", "seeds": [20, 21], "commands": [1.5],
                "controller": {"tracking_error": [0.367]},
@@ -233,12 +236,12 @@ def test_adaptive_options_are_judged_against_their_clock_row():
                             "kamma-sched": row([0.35, 0.36], [None, 1792]),
                             "kamma-q": row([0.30, 0.31], [2816, 2816])}}
     md = stats.orderings_md(results, reps=200)
-    early = cells(md, "kamma-early hands over sooner than the fixed clock")
+    early = cells(md, "kamma-early hands over for good sooner than the fixed clock")
     assert early[5:8] == ["2048, 2304", "2816, 2816", "1.00 [1.00, 1.00]"]
     assert early[-1] == "**reproduced**"
     assert cells(md, "kamma-early tracks better than the fixed clock")[7].startswith("0.50 ")
-    assert cells(md, "kamma-sched hands over sooner than the fixed clock")[5:7] == ["never, 1792",
+    assert cells(md, "kamma-sched hands over for good sooner than the fixed clock")[5:7] == ["never, 1792",
                                                                                    "2816, 2816"]
-    assert cells(md, "kamma-sched hands over sooner than the fixed clock")[7].startswith("0.50 ")
+    assert cells(md, "kamma-sched hands over for good sooner than the fixed clock")[7].startswith("0.50 ")
     assert cells(md, "kamma-q tracks better than the fixed clock")[7] == "1.00 [1.00, 1.00]"
-    assert "kamma-q hands over sooner" not in md and "kamma-gv" not in md
+    assert "kamma-q hands over" not in md and "kamma-gv" not in md
