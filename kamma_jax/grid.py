@@ -240,7 +240,8 @@ def keep_earlier_times(results: dict[str, Any], earlier_path: Path) -> None:
 
 HANDOVER_KEYS = ("handover_episode", "curriculum_full_episode")
 """Per seed in results.json: the first training episode at which p reached its floor (the
-expert fully handed over) and the curriculum its full width; None: never (docs/adaptive.md)."""
+expert's first hand-over; for good: FINAL_HANDOVER_KEY) and the curriculum its full width;
+None: never (docs/adaptive.md)."""
 
 
 FINAL_HANDOVER_KEY = "handover_final_episode"
