@@ -12,6 +12,7 @@ or without them), so that their cost is a ratio of one process.
 from __future__ import annotations
 
 import argparse
+import itertools
 import time
 
 import jax
@@ -61,15 +62,12 @@ def main() -> None:
     raw = {r["envs"]: r for r in measure(base.robot, sorted({n * a for n in args.envs
                                                            for a in args.agents}), 10, 3)}
     rows = []
-    for n in args.envs:
-        for a in args.agents:
-            for u in args.updates:
-                for k in args.probes:
-                    row = trainer_rate(n, u, a, args.iterations, base, k)
-                    row["raw_env_steps_per_s"] = raw[n * a]["control_steps_per_s"]
-                    row["ratio_to_raw"] = row["env_steps_per_s"] / row["raw_env_steps_per_s"]
-                    rows.append(row)
-                    print(row, flush=True)
+    for n, a, u, k in itertools.product(args.envs, args.agents, args.updates, args.probes):
+        row = trainer_rate(n, u, a, args.iterations, base, k)
+        row["raw_env_steps_per_s"] = raw[n * a]["control_steps_per_s"]
+        row["ratio_to_raw"] = row["env_steps_per_s"] / row["raw_env_steps_per_s"]
+        rows.append(row)
+        print(row, flush=True)
     info = device_info()
     print(f"\ntrainer on {info['device']} (jax {info['jax']}, commit {info['commit']}, "
           f"{info['date']}); raw = constant-action rollout of agents x envs envs")

@@ -201,6 +201,7 @@ def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bo
             idx = [j for j, lab in enumerate(ev["labels"]) if lab.split("/")[0] == n]
             q = [hist[j]["q_mean"][np.isfinite(hist[j]["q_mean"])] for j in idx]
             grades = [ev["stability"]["per_seed"][j] for j in idx]
+            floor = p_floor(grid.variants[n])
             results["variants"][n] = {
                 "config": C.to_dict(grid.variants[n]), "run_dir": str(run_dir.relative_to(out)),
                 "seeds": list(grid.seeds_of(n)),
@@ -209,8 +210,7 @@ def run_grid(grid: Grid, out: Path, max_agents: int | None = None, overwrite: bo
                 "q_mean_range": [[float(x.min()), float(x.max())] if x.size else None for x in q],
                 "q_mean_final": [float(x[-1]) if x.size else None for x in q],
                 **{k: [first_episode(hist[j], k) for j in idx] for k in HANDOVER_KEYS},
-                FINAL_HANDOVER_KEY: [final_handover_episode(hist[j], p_floor(grid.variants[n]))
-                                     for j in idx],
+                FINAL_HANDOVER_KEY: [final_handover_episode(hist[j], floor) for j in idx],
                 "stability": {"per_seed": grades,
                               "grade": max(grades, key=GRADE_ORDER.index)}}
     results["wall_s"] = time.perf_counter() - t0
