@@ -159,8 +159,11 @@ CLAIM_METRICS = {"tracking_error": "per-seed mean tracking error",
                  "handover_episode": "per seed the training episode at which p reached its floor "
                                      "(never: later than any)",
                  "handover_final_episode": "per seed the training episode from which p stayed at "
-                                           "its floor to the end (never: later than any)"}
-HANDOVER_METRICS = ("handover_episode", "handover_final_episode")
+                                           "its floor to the end (never: later than any)",
+                 "curriculum_full_episode": "per seed the training episode at which the "
+                                            "curriculum reached its full width (never: later "
+                                            "than any)"}
+HANDOVER_METRICS = ("handover_episode", "handover_final_episode", "curriculum_full_episode")
 
 THESIS_CLAIMS = (
     Claim("2D KA-DDPG beats 1D", "ka-ddpg-2d", "ka-ddpg-1d", "tracking_error"),
@@ -182,15 +185,23 @@ ADAPTIVE_OPTIONS = {"kamma": ("kamma-sched", "kamma-early", "kamma-q", "kamma-al
 """configs/grids/adaptive.yaml's rows: each fixed-clock variant and its adaptive options."""
 HANDS_OVER_ON_ITS_OWN = ("-sched", "-early", "-all")
 """The options whose p follows the learner, so that hand-over can come sooner than the clock's."""
+WIDENS_ON_ITS_OWN = ("-cur", "-all")
+"""The options whose curriculum follows the learner (in the clock rows that have one)."""
+CURRICULUM_CLOCKS = ("kamma-gv",)
+"""The clock rows with a curriculum (KAMMA 4D trains on its full command range throughout)."""
 
 ADAPTIVE_CLAIMS = tuple(
     claim for clock, options in ADAPTIVE_OPTIONS.items() for option in options for claim in (
         Claim(f"{option} tracks better than the fixed clock", option, clock, "tracking_error"),
         *([Claim(f"{option} hands over for good sooner than the fixed clock", option, clock,
-                 "handover_final_episode")] if option.endswith(HANDS_OVER_ON_ITS_OWN) else [])))
-"""Issue 13's questions to the adaptive grid: does an option track better than its clock row, and
-does it hand the expert over in fewer episodes: for good, since a triggered p that reached its
-floor can rise again (the first arrival is in tables.md's hand-over section)."""
+                 "handover_final_episode")] if option.endswith(HANDS_OVER_ON_ITS_OWN) else []),
+        *([Claim(f"{option} widens its curriculum sooner than the fixed clock", option, clock,
+                 "curriculum_full_episode")]
+          if clock in CURRICULUM_CLOCKS and option.endswith(WIDENS_ON_ITS_OWN) else [])))
+"""Issue 13's questions to the adaptive grid: does an option track better than its clock row,
+does it hand the expert over in fewer episodes (for good, since a triggered p that reached its
+floor can rise again; the first arrival is in tables.md's hand-over section), and does a triggered
+curriculum reach its full width sooner."""
 
 CLAIMS = THESIS_CLAIMS + ADAPTIVE_CLAIMS
 """Every ordering `orderings_md` judges where a grid holds both of its variants."""

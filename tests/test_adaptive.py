@@ -273,6 +273,8 @@ def test_the_adaptive_grid_loads_into_one_program():
                                                                         for n in options}
     assert {a for a, b, m in judged if m == "handover_final_episode"} == {
         n for n in options if v[n].schedule.trigger != "clock"}
+    assert {a for a, b, m in judged if m == "curriculum_full_episode"} == {
+        n for n in options if v[n].curriculum.trigger != "clock" and v[n].curriculum.kind == "gv"}
 
 
 # One program: a clock KAMMA agent, a triggered one (schedule and GV curriculum, thresholds so

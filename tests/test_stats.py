@@ -245,3 +245,22 @@ def test_adaptive_options_are_judged_against_their_clock_row():
     assert cells(md, "kamma-sched hands over for good sooner than the fixed clock")[7].startswith("0.50 ")
     assert cells(md, "kamma-q tracks better than the fixed clock")[7] == "1.00 [1.00, 1.00]"
     assert "kamma-q hands over" not in md and "kamma-gv" not in md
+
+
+def test_a_triggered_curriculum_is_judged_on_when_it_reaches_full_width():
+    # The GV clock widens at episode 2816 in both seeds; kamma-gv-cur at 2688 in one seed (sooner
+    # in both pairs) and never in the other (later in both): P = 2/4 = 0.5. kamma-gv-q keeps the
+    # clock's curriculum, so only its tracking is judged.
+    def row(te, full):
+        return {"tracking_error": [[v] for v in te], "curriculum_full_episode": full}
+
+    results = {"grid": "adaptive", "seeds": [20, 21], "commands": [1.5],
+               "controller": {"tracking_error": [0.367]},
+               "variants": {"kamma-gv": row([0.35, 0.36], [2816, 2816]),
+                            "kamma-gv-cur": row([0.35, 0.36], [2688, None]),
+                            "kamma-gv-q": row([0.35, 0.36], [2816, 2816])}}
+    md = stats.orderings_md(results, reps=200)
+    cur = cells(md, "kamma-gv-cur widens its curriculum sooner than the fixed clock")
+    assert cur[3] == "curriculum_full_episode (lower is better)"
+    assert cur[5:7] == ["2688, never", "2816, 2816"] and cur[7].startswith("0.50 ")
+    assert "kamma-gv-q widens" not in md
