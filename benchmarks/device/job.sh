@@ -45,6 +45,9 @@
 # same in halves of 20-30 agents (30 agents: 914 s on an H100, 2026-12-24, two calls; join them with
 # python -m kamma_jax.merge adaptive --out DIR PARTS): -a the clock, the triggered schedule and
 # the clock or sooner; -b the Q-filter, all combined (and GV's triggered curriculum).
+# adaptivegv-a30: adaptivegv-a's rows at seeds 30-39 (30 agents, ~11 min on an H200): 20 seeds of
+# the GV trigger against its clock under the robustness suite, where 10 hinted (P 0.73 under
+# damping x0.5 and the wide ramp, results/gpu-adaptive-gv-a/shifts.md); merge with the -a part.
 # il: KAMMA-IL on the project default with and without the pre-activation penalty (10 agents,
 # ~6 min: does the penalty cap its torque at ~2.5 N·m? results/tuned).
 # integral: the project default's KAMMA 4D and KAMMA-GV with the error integrals as inputs, 10
@@ -184,6 +187,7 @@ for s in $(cat $S/steps); do
     fine) grid fine diagnosis --variants default-upd64 project-default project-default-gv ;;
     adaptive4d|adaptivegv|adaptive4d-a|adaptive4d-b|adaptivegv-a|adaptivegv-b)
       grid ${s%%:*} adaptive --variants ${ADAPTIVE[${s%%:*}]} ;;
+    adaptivegv-a30) grid adaptivegv-a30 adaptive --variants ${ADAPTIVE[adaptivegv-a]} --first-seed 30 ;;
     ttq-ours) step ${s%%:*} python3 -m benchmarks.time_to_quality --trainers ours --pack-ours \
       --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
     ttq-ours-*) e=${s%%:*}; e=${e##*-}; ttq_shape ${s%%:*} ours-$e $e 64 ;;
