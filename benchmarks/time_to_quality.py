@@ -473,16 +473,32 @@ def table(payload: dict[str, Any]) -> None:
     print_table(per_run, list(per_run[0]))
 
 
-def figure(payload: dict[str, Any], path: str) -> None:
-    """Tracking error against training seconds: per-seed curves thin, the median thick."""
+def plotted(payload: dict[str, Any], names: list[str] | None) -> list[str]:
+    """The trainers a figure draws: `names` in their order (every trainer when None); an unknown
+    name is refused, naming the trainers there are."""
+    have = list(payload["trainers"])
+    if names is None:
+        return have
+    unknown = [n for n in names if n not in have]
+    if unknown:
+        raise SystemExit(f"--plot {' '.join(unknown)}: no such trainer here; there are "
+                         f"{', '.join(have)}")
+    return list(names)
+
+
+def figure(payload: dict[str, Any], path: str, names: list[str] | None = None) -> None:
+    """Tracking error against training seconds: per-seed curves thin, the median thick; `names`
+    picks the trainers drawn (`plotted`)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    names = plotted(payload, names)
+    colors = plt.get_cmap("tab10" if len(names) <= 10 else "tab20").colors
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    for i, (name, t) in enumerate(payload["trainers"].items()):
-        color = f"C{i}"
+    for i, name in enumerate(names):
+        t, color = payload["trainers"][name], colors[i % len(colors)]
         for r in t["runs"]:
             ax.plot(r["times_s"], r["tracking_error"], color=color, alpha=0.3, lw=0.8)
         end = min(r["times_s"][-1] for r in t["runs"])
@@ -565,6 +581,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--merge", nargs="+", metavar="JSON", help="combine earlier outputs instead")
     ap.add_argument("--json")
     ap.add_argument("--png")
+    ap.add_argument("--plot", nargs="+", metavar="TRAINER",
+                    help="the trainers the PNG draws, in this order (default: every one)")
     args = ap.parse_args(argv)
     if not args.ours_label or args.ours_label in TRAINERS[1:]:
         ap.error(f"--ours-label must be a non-empty name other than {', '.join(TRAINERS[1:])}, "
@@ -577,7 +595,7 @@ def main(argv: list[str] | None = None) -> None:
     table(payload)
     write_json(args.json, payload)
     if args.png:
-        figure(payload, args.png)
+        figure(payload, args.png, args.plot)
 
 
 def scoring_env(cfg: C.ExperimentConfig, env: Any, score_sets: list[str]) -> Any:

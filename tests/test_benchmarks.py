@@ -18,6 +18,7 @@ from benchmarks.time_to_quality import (
     mean_over_window,
     median_time,
     merge,
+    plotted,
     ramp_errors,
     run_metrics,
     scoring_env,
@@ -200,6 +201,15 @@ def test_merge_keeps_labelled_configs_apart_and_refuses_mixing_them(tmp_path):
     assert "source" not in merged["trainers"]["ours"]
     with pytest.raises(SystemExit, match="'ours' has other settings than in .*a.json"):
         merge([a, c])
+
+
+def test_figure_draws_the_trainers_named_in_their_order_and_refuses_unknown_ones(tmp_path):
+    merged = merge([_ttq_part(tmp_path / "a.json", {"ours": {}, "ppo": {}, "ours-last": {}})])
+    assert plotted(merged, None) == ["ours", "ppo", "ours-last"]
+    assert plotted(merged, ["ppo", "ours"]) == ["ppo", "ours"]
+    with pytest.raises(SystemExit, match="--plot sac: no such trainer here; there are ours, ppo, "
+                                         "ours-last"):
+        plotted(merged, ["ours", "sac"])
 
 
 def test_time_to_quality_packs_our_seeds_on_one_clock(tmp_path):

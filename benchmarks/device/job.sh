@@ -65,6 +65,10 @@
 # are the cut that changes no number the learner sees.
 # caps4d: KAMMA 4D on the project default with CAPS temporal weight 3, 10 seeds at 10,000
 # episodes (10 agents, ~11 min): does it stop the 4D seed that chatters in results/gpu-long?
+# envs1024: the project default's KAMMA 4D and KAMMA-GV at 1,024 envs per agent (64 updates per
+# vectorised step, the average over 50 iterations), 10 seeds each at 10,000 episodes (20 agents,
+# one program, ~977 iterations; estimated ~7 min): the time-to-quality shape that beat PPO
+# (RESULTS.md §8), judged on its final ramp beside results/gpu-long (256 envs).
 # brax256, brax4096: benchmarks.brax_baselines (ours, Brax SAC and PPO in one process) at 256 and
 # 4,096 envs (RESULTS.md §3: PPO was cut off on 2026-12-15, so it runs first now; a few minutes each).
 # bdreplay: configs/grids/bd-replay.yaml, KAMMA-BD with 1 M, 200 k and 10 k replay (30 agents,
@@ -85,6 +89,9 @@
 # bring the learner to the Controller sooner? (RESULTS.md §8: at 256 envs it crosses at the
 # hand-over, ~110 s.) The shipped actor's average spans 200 x 256 / ENVS iterations, the default's
 # 51 k env steps (200 iterations at 4,096 envs would outlast the hand-over's 73).
+# ttq-ours-ENVS-handover-STEPS, ttq-ours-ENVS-300hz, ttq-ours-ENVS-handover-STEPS-300hz: the
+# same at ENVS envs with ttq-handover-STEPS's and/or ttq-300hz's settings (labelled
+# ours-ENVS-...): the levers together (RESULTS.md §8, 2026-12-25: each alone, at 256 envs).
 # ttq-utd-ENVS (labelled ours-utd-ENVS): the same with 64 x ENVS / 256 updates per vectorised
 # step, the default's updates per env step (results/small-cpu-envs128: a quarter of the updates at
 # equal env steps tracked worse); the updates then cost what they cost at 256 envs, the physics a
@@ -158,6 +165,8 @@ for s in $(cat $S/steps); do
       project-default-no-layernorm project-default-no-q-bound --episodes 10000 ;;
     bdreplay) grid bdreplay bd-replay ;;
     caps4d) grid caps4d diagnosis --variants project-default-caps3 --episodes 10000 ;;
+    envs1024) grid envs1024 diagnosis --variants project-default-1024 project-default-gv-1024 \
+      --episodes 10000 ;;
     drwide|drwide25) grid ${s%%:*} dr-default --variants kamma-gv-dr-wide \
       $([ ${s%%:*} = drwide25 ] && echo --first-seed 25) ;;
     newton) step newton python3 -m benchmarks.env_throughput --envs 256 4096 23040 --steps 10 --repeats 3 \
@@ -190,7 +199,13 @@ for s in $(cat $S/steps); do
     adaptivegv-a30) grid adaptivegv-a30 adaptive --variants ${ADAPTIVE[adaptivegv-a]} --first-seed 30 ;;
     ttq-ours) step ${s%%:*} python3 -m benchmarks.time_to_quality --trainers ours --pack-ours \
       --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
-    ttq-ours-*) e=${s%%:*}; e=${e##*-}; ttq_shape ${s%%:*} ours-$e $e 64 ;;
+    ttq-ours-*) IFS=- read -r -a w <<< "${s%%:*}"; x=(); i=3
+      while [ $i -lt ${#w[@]} ]; do case ${w[i]} in
+          handover) x+=(--set schedule.decay_steps=${w[i+1]} --set curriculum.horizon_steps=${w[i+1]}); i=$((i + 2)) ;;
+          300hz) x+=(--set robot.physics_hz=300 --score-set robot.physics_hz=600); i=$((i + 1)) ;;
+          *) echo "$(date -u +%FT%TZ) unknown part ${w[i]} of $s" >> $S/queue.log; x=(); break ;;
+        esac; done
+      [ $i -lt ${#w[@]} ] || { t=${s%%:*}; ttq_shape $t ours-${t#ttq-ours-} ${w[2]} 64 "${x[@]}"; } ;;
     ttq-utd-*) e=${s%%:*}; e=${e##*-}; ttq_shape ${s%%:*} ours-utd-$e $e $((64 * e / 256)) ;;
     ttq-early|ttq-sched) t=${s%%:*}; t=${t#ttq-}; ttq_shape ${s%%:*} ours-$t 256 64 --set probe.envs=16 \
       --set schedule.trigger=$([ $t = early ] && echo earliest || echo performance) ;;

@@ -105,6 +105,19 @@ variants:
   project-default-no-q-bound:
     config: configs/kamma.yaml
     set: [*project, agent.q_bound=false]
+  # The project default at 1,024 envs per agent with the default's 64 updates per vectorised step
+  # (a quarter of its updates per env step) and the shipped average over the default's 51 k env
+  # steps, 10 seeds (job step `envs1024`, at 10,000 episodes beside results/gpu-long): on an H200
+  # this shape reached the Controller's ramp error in 49.4 s against the default's 114.6 s
+  # (benchmarks/RESULTS.md §8, 2026-12-25, 3 seeds); does it end as well after its 10,000 episodes?
+  project-default-1024:
+    config: configs/kamma.yaml
+    seeds: 10
+    set: [*project, train.num_envs=1024, agent.policy_average_steps=50]
+  project-default-gv-1024:
+    config: configs/kamma-gv.yaml
+    seeds: 10
+    set: [*project, train.num_envs=1024, agent.policy_average_steps=50]
   # KAMMA 4D on the project default with three times the CAPS temporal weight, 10 seeds (job step
   # `caps4d`, at 10,000 episodes beside results/gpu-long): one seed of ten there alternates its
   # torque 0-3 N·m between steps during the approach; does a stronger smoothness term stop it?
@@ -135,3 +148,4 @@ tables:
   ablation-default: [project-default-ddpg, project-default-no-layernorm, project-default-no-q-bound,
                      controller]
   caps4d: [project-default-caps3, controller]
+  envs1024: [project-default-1024, project-default-gv-1024, controller]
