@@ -163,11 +163,15 @@ def mean_over_window(times: np.ndarray, errors: np.ndarray, window: float) -> fl
     return float(np.sum(np.diff(tt) * (ee[1:] + ee[:-1]) / 2) / (window - t[0]))
 
 
-def run_metrics(times: list[float], errors: list[float], threshold: float,
+def run_metrics(times: list[float], errors: list[float], env_steps: list[int], threshold: float,
                 window: float) -> dict[str, Any]:
-    """Time to the threshold (first and to stay), best error and AUC of one run (module
-    docstring)."""
-    return {"time_to_controller_s": time_to_threshold(times, errors, threshold),
+    """Time to the threshold (first and to stay), the env steps collected by the first crossing
+    (interpolated on its segment like the time: how much data, apart from how fast it came),
+    best error and AUC of one run (module docstring)."""
+    first = time_to_threshold(times, errors, threshold)
+    return {"time_to_controller_s": first,
+            "env_steps_to_controller": None if first is None else float(
+                np.interp(first, times, env_steps)),
             "time_to_stay_s": time_to_stay(times, errors, threshold),
             "best_tracking_error": float(np.min(errors)),
             "auc": mean_over_window(times, errors, window)}
@@ -188,12 +192,14 @@ def summarize(payload: dict[str, Any]) -> dict[str, Any]:
     threshold = payload["controller_tracking_error"]
     for t in payload["trainers"].values():
         for r in t["runs"]:
-            r.update(run_metrics(r["times_s"], r["tracking_error"], threshold, window))
+            r.update(run_metrics(r["times_s"], r["tracking_error"], r["env_steps"], threshold,
+                                 window))
         rs = t["runs"]
         t["summary"] = {
             "seeds": len(rs),
             "reached": sum(r["time_to_controller_s"] is not None for r in rs),
             "time_to_controller_s": median_time([r["time_to_controller_s"] for r in rs]),
+            "env_steps_to_controller": median_time([r["env_steps_to_controller"] for r in rs]),
             "stayed": sum(r["time_to_stay_s"] is not None for r in rs),
             "time_to_stay_s": median_time([r["time_to_stay_s"] for r in rs]),
             "best_tracking_error": float(np.median([r["best_tracking_error"] for r in rs])),
@@ -445,6 +451,9 @@ def table(payload: dict[str, Any]) -> None:
     def reached(t: float | None, s: dict[str, Any]) -> str:
         return f"{t:.1f}" if t is not None else f"not reached in {s['trained_s']:.0f} s"
 
+    def steps(n: float | None) -> str:
+        return "—" if n is None else f"{n:,.0f}"
+
     def stays(t: float | None, stayed: int, seeds: int) -> str:
         return (f"{t:.1f}" if t is not None else "above at the end") + (
             f" ({stayed}/{seeds})" if seeds > 1 else "")
@@ -454,6 +463,7 @@ def table(payload: dict[str, Any]) -> None:
         s = t["summary"]
         rows.append({"trainer": name, "seeds": f"{s['reached']}/{s['seeds']} reached",
                      "time to Controller s": reached(s["time_to_controller_s"], s),
+                     "env steps to it": steps(s["env_steps_to_controller"]),
                      "stays from s": stays(s["time_to_stay_s"], s["stayed"], s["seeds"]),
                      "best TE m/s": s["best_tracking_error"], "AUC m/s": s["auc"],
                      "compile s": s["compile_s"], "trained s": s["trained_s"]})
@@ -464,6 +474,7 @@ def table(payload: dict[str, Any]) -> None:
     print_table(rows, cols)
     per_run = [{"trainer": name, "seed": r["seed"], "time to Controller s":
                 reached(r["time_to_controller_s"], {"trained_s": r["times_s"][-1]}),
+                "env steps to it": steps(r["env_steps_to_controller"]),
                 "stays from s": stays(r["time_to_stay_s"], 1, 1),
                 "best TE m/s": r["best_tracking_error"], "AUC m/s": r["auc"],
                 "compile s": r["compile_s"], "trained s": r["times_s"][-1],

@@ -60,9 +60,16 @@ def test_mean_over_window_is_the_trapezoid_time_average():
 
 
 def test_run_metrics_and_medians_count_never_reached_as_infinitely_late():
-    m = run_metrics([0.0, 10.0], [1.0, 0.2], 0.6, 10.0)
-    assert m == {"time_to_controller_s": pytest.approx(5.0), "time_to_stay_s": pytest.approx(5.0),
-                 "best_tracking_error": 0.2, "auc": pytest.approx(0.6)}
+    m = run_metrics([0.0, 10.0], [1.0, 0.2], [0, 800], 0.6, 10.0)
+    # 0.6 halfway down the one segment: at 5 s, with half its 800 env steps
+    assert m == {"time_to_controller_s": pytest.approx(5.0), "env_steps_to_controller": 400.0,
+                 "time_to_stay_s": pytest.approx(5.0), "best_tracking_error": 0.2,
+                 "auc": pytest.approx(0.6)}
+    # crossing inside the second segment (0.8 -> 0.4 over 10-20 s: 0.6 at 15 s), where the env
+    # steps go 1,000 -> 3,000; never reached: no env steps either
+    m = run_metrics([0.0, 10.0, 20.0], [1.0, 0.8, 0.4], [0, 1000, 3000], 0.6, 20.0)
+    assert (m["time_to_controller_s"], m["env_steps_to_controller"]) == (pytest.approx(15.0), 2000.0)
+    assert run_metrics([0.0, 10.0], [1.0, 0.8], [0, 10], 0.6, 10.0)["env_steps_to_controller"] is None
     assert median_time([5.0, None, 7.0]) == 7.0
     assert median_time([5.0, None, None]) is None
 

@@ -242,9 +242,9 @@ def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
         assert grid.variants and all(len(grid.seeds_of(v)) >= 1 for v in grid.variants), f
     # Their files say every row shares one compiled program (agent.critics=2 everywhere) but the
     # diagnosis rows that change array shapes (3-step returns, 64 updates, batch 2048, fine
-    # inputs; 1,024 envs per agent), the small grid's default rows (fine inputs widen the networks' input beside the
-    # thesis rows) and its domain-randomised rows; the anneal grid's rates and the smooth grid's
-    # CAPS weights are traced (one program each).
+    # inputs; 1,024 envs per agent), the small grid's default rows (fine inputs widen the
+    # networks' input beside the thesis rows) and its domain-randomised rows; the anneal grid's
+    # rates and the smooth grid's CAPS weights are traced (one program each).
     shaped = [["default-upd64"], ["default-batch2048"], ["default-nstep3"],
               ["project-default", "project-default-gv", "project-default-ddpg",
                "project-default-no-layernorm", "project-default-no-q-bound",

@@ -91,7 +91,10 @@
 # 51 k env steps (200 iterations at 4,096 envs would outlast the hand-over's 73).
 # ttq-ours-ENVS-handover-STEPS, ttq-ours-ENVS-300hz, ttq-ours-ENVS-handover-STEPS-300hz: the
 # same at ENVS envs with ttq-handover-STEPS's and/or ttq-300hz's settings (labelled
-# ours-ENVS-...): the levers together (RESULTS.md §8, 2026-12-25: each alone, at 256 envs).
+# ours-ENVS-...): the levers together (RESULTS.md §8, 2026-12-25: each alone, at 256 envs); a
+# part `alone` (e.g. ttq-ours-1024-handover-100000-alone) trains each seed in its own program,
+# one after another, as Brax's seeds are timed (~3x the step's time; a pack of three agents is
+# ~20 % slower an iteration than one agent alone, RESULTS.md §8 "What the probe pairs cost").
 # ttq-utd-ENVS (labelled ours-utd-ENVS): the same with 64 x ENVS / 256 updates per vectorised
 # step, the default's updates per env step (results/small-cpu-envs128: a quarter of the updates at
 # equal env steps tracked worse); the updates then cost what they cost at 256 envs, the physics a
@@ -120,9 +123,10 @@ S=/tmp/res; mkdir -p $S
 step() { local name=$1; shift; echo "$(date -u +%FT%TZ) start $name" >> $S/queue.log
   "$@" > $S/$name.log 2>&1; echo "$(date -u +%FT%TZ) end $name rc=$?" >> $S/queue.log; }
 # ttq_shape STEP LABEL ENVS UPDATES [ARGS...]: ours at ENVS envs and UPDATES updates per
-# vectorised step, its actor averaged over the default's 51 k env steps (200 x 256 / ENVS steps).
+# vectorised step, its actor averaged over the default's 51 k env steps (200 x 256 / ENVS steps);
+# its seeds packed in one program unless PACK is set (PACK= : one program per seed, as Brax's).
 ttq_shape() { local name=$1 label=$2 envs=$3 upd=$4; shift 4
-  step $name python3 -m benchmarks.time_to_quality --trainers ours --pack-ours --envs $envs \
+  step $name python3 -m benchmarks.time_to_quality --trainers ours ${PACK---pack-ours} --envs $envs \
     --ours-label $label --budget-s ${N:-150} --eval-every-s 2 --set agent.updates_per_step=$upd \
     --set agent.policy_average_steps=$((200 * 256 / envs)) "$@" --json $S/$name.json; }
 grid() { local name=$1; shift; step "$name" python3 -m kamma_jax.grid "$@" --out $S/$name --no-progress $SEEDS; }
@@ -199,10 +203,11 @@ for s in $(cat $S/steps); do
     adaptivegv-a30) grid adaptivegv-a30 adaptive --variants ${ADAPTIVE[adaptivegv-a]} --first-seed 30 ;;
     ttq-ours) step ${s%%:*} python3 -m benchmarks.time_to_quality --trainers ours --pack-ours \
       --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
-    ttq-ours-*) IFS=- read -r -a w <<< "${s%%:*}"; x=(); i=3
+    ttq-ours-*) IFS=- read -r -a w <<< "${s%%:*}"; x=(); i=3; unset PACK
       while [ $i -lt ${#w[@]} ]; do case ${w[i]} in
           handover) x+=(--set schedule.decay_steps=${w[i+1]} --set curriculum.horizon_steps=${w[i+1]}); i=$((i + 2)) ;;
           300hz) x+=(--set robot.physics_hz=300 --score-set robot.physics_hz=600); i=$((i + 1)) ;;
+          alone) PACK=; i=$((i + 1)) ;;
           *) echo "$(date -u +%FT%TZ) unknown part ${w[i]} of $s" >> $S/queue.log; x=(); break ;;
         esac; done
       [ $i -lt ${#w[@]} ] || { t=${s%%:*}; ttq_shape $t ours-${t#ttq-ours-} ${w[2]} 64 "${x[@]}"; } ;;
