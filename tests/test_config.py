@@ -250,8 +250,9 @@ def test_every_grid_file_loads_and_the_one_program_grids_pack_once():
                "project-default-no-layernorm", "project-default-no-q-bound",
                "project-default-caps3", "il-default", "il-no-preact"],
               ["project-default-integral", "project-default-gv-integral"],
-              ["project-default-1024", "project-default-gv-1024"]]
-    for name, agents, own in (("diagnosis", 28 * 5 + 9 * 10, shaped),
+              ["project-default-1024", "project-default-gv-1024",
+               "project-default-1024-handover100k", "project-default-gv-1024-handover100k"]]
+    for name, agents, own in (("diagnosis", 28 * 5 + 11 * 10, shaped),
                               ("small-cpu", 7 * 5, [["default", "default-gv"],
                                                     ["default-gv-dr", "default-gv-dr-caps3",
                                                      "default-gv-dr-spatial"]]),

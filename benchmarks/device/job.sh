@@ -68,7 +68,9 @@
 # envs1024: the project default's KAMMA 4D and KAMMA-GV at 1,024 envs per agent (64 updates per
 # vectorised step, the average over 50 iterations), 10 seeds each at 10,000 episodes (20 agents,
 # one program, ~977 iterations; estimated ~7 min): the time-to-quality shape that beat PPO
-# (RESULTS.md §8), judged on its final ramp beside results/gpu-long (256 envs).
+# (RESULTS.md §8), judged on its final ramp beside results/gpu-long (256 envs). envs1024h: the
+# same with the hand-over and GV's horizon over 100 k env steps (the time-to-quality shape
+# queued next, ttq-ours-1024-handover-100000); merge the two with python -m kamma_jax.merge.
 # brax256, brax4096: benchmarks.brax_baselines (ours, Brax SAC and PPO in one process) at 256 and
 # 4,096 envs (RESULTS.md §3: PPO was cut off on 2026-12-15, so it runs first now; a few minutes each).
 # bdreplay: configs/grids/bd-replay.yaml, KAMMA-BD with 1 M, 200 k and 10 k replay (30 agents,
@@ -171,6 +173,8 @@ for s in $(cat $S/steps); do
     caps4d) grid caps4d diagnosis --variants project-default-caps3 --episodes 10000 ;;
     envs1024) grid envs1024 diagnosis --variants project-default-1024 project-default-gv-1024 \
       --episodes 10000 ;;
+    envs1024h) grid envs1024h diagnosis --variants project-default-1024-handover100k \
+      project-default-gv-1024-handover100k --episodes 10000 ;;
     drwide|drwide25) grid ${s%%:*} dr-default --variants kamma-gv-dr-wide \
       $([ ${s%%:*} = drwide25 ] && echo --first-seed 25) ;;
     newton) step newton python3 -m benchmarks.env_throughput --envs 256 4096 23040 --steps 10 --repeats 3 \

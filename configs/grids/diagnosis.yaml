@@ -118,6 +118,20 @@ variants:
     config: configs/kamma-gv.yaml
     seeds: 10
     set: [*project, train.num_envs=1024, agent.policy_average_steps=50]
+  # The same with the expert's decay and GV's horizon over 100 k env steps instead of 300 k (job
+  # step `envs1024h`): at 256 envs that hand-over reached the Controller in 62.4 s against 114.6
+  # (RESULTS.md §8, 3 seeds); together with 1,024 envs it is the shape queued to reach it in a
+  # third of PPO's time. Does it end as well?
+  project-default-1024-handover100k:
+    config: configs/kamma.yaml
+    seeds: 10
+    set: [*project, train.num_envs=1024, agent.policy_average_steps=50,
+          schedule.decay_steps=100000, curriculum.horizon_steps=100000]
+  project-default-gv-1024-handover100k:
+    config: configs/kamma-gv.yaml
+    seeds: 10
+    set: [*project, train.num_envs=1024, agent.policy_average_steps=50,
+          schedule.decay_steps=100000, curriculum.horizon_steps=100000]
   # KAMMA 4D on the project default with three times the CAPS temporal weight, 10 seeds (job step
   # `caps4d`, at 10,000 episodes beside results/gpu-long): one seed of ten there alternates its
   # torque 0-3 N·m between steps during the approach; does a stronger smoothness term stop it?
@@ -148,4 +162,5 @@ tables:
   ablation-default: [project-default-ddpg, project-default-no-layernorm, project-default-no-q-bound,
                      controller]
   caps4d: [project-default-caps3, controller]
-  envs1024: [project-default-1024, project-default-gv-1024, controller]
+  envs1024: [project-default-1024, project-default-gv-1024, project-default-1024-handover100k,
+             project-default-gv-1024-handover100k, controller]
