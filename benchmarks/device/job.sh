@@ -79,6 +79,10 @@
 # for 1, 3 and 30 agents, without and with 16 probe pairs (~7 min: six compiles): what the triggered hand-over's
 # probes cost now that they step in the agents' own physics call (they doubled an iteration when
 # they had calls of their own; docs/adaptive.md).
+# throughput-1024: benchmarks.trainer_throughput at 1,024 and 256 envs, 64 and 1 updates per
+# vectorised step, 1 and 3 agents (~8 min: eight compiles): where an iteration's time goes at the
+# 1,024-env shape that beat PPO to the Controller (RESULTS.md §8): physics and collection (1
+# update) against the updates, alone and packed as the time-to-quality steps pack.
 # pack180: benchmarks.pack_scaling at 1 and 180 agents (~4 min; RESULTS.md §9's missing row).
 # readme: the README's main command on its own (one agent), timed; its run lands in /tmp/res/readme.
 # ttq-ours, ttq-sac-SEED, ttq-ppo-SEED: issue 11's time to quality (benchmarks/RESULTS.md §8) at
@@ -181,6 +185,8 @@ for s in $(cat $S/steps); do
       --variants sphere:4:8 sphere:1:4 --json $S/env_newton.json ;;
     throughput) step throughput python3 -m benchmarks.trainer_throughput --envs 256 --updates 64 16 \
       --iterations 20 --json $S/trainer_throughput.json ;;
+    throughput-1024) step throughput-1024 python3 -m benchmarks.trainer_throughput --envs 1024 256 \
+      --updates 64 1 --agents 1 3 --iterations 20 --json $S/trainer_throughput_1024.json ;;
     throughput-probes) step throughput-probes python3 -m benchmarks.trainer_throughput --envs 256 \
       --updates 64 --agents 1 3 30 --probes 0 16 --iterations 20 --json $S/trainer_throughput_probes.json ;;
     cmdbuf) for v in "default|" "while|FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE" "none|"; do
