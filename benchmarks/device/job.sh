@@ -142,7 +142,7 @@ ADAPTIVE[adaptive4d]="${ADAPTIVE[adaptive4d-a]} ${ADAPTIVE[adaptive4d-b]}"
 ADAPTIVE[adaptivegv]="${ADAPTIVE[adaptivegv-a]} ${ADAPTIVE[adaptivegv-b]}"
 nvidia-smi --query-gpu=name,memory.total --format=csv > $S/gpu.txt
 for s in $(cat $S/steps); do
-  N=; [[ $s == *:* ]] && N=${s#*:}; SEEDS=${N:+--seeds $N}
+  N=; [[ $s == *:* ]] && N=${s#*:}; SEEDS=${N:+--seeds $N}; unset PACK
   case ${s%%:*} in
     thesis) grid thesis thesis ;;
     tuned) grid tuned tuned ;;
@@ -213,7 +213,7 @@ for s in $(cat $S/steps); do
     adaptivegv-a30) grid adaptivegv-a30 adaptive --variants ${ADAPTIVE[adaptivegv-a]} --first-seed 30 ;;
     ttq-ours) step ${s%%:*} python3 -m benchmarks.time_to_quality --trainers ours --pack-ours \
       --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
-    ttq-ours-*) IFS=- read -r -a w <<< "${s%%:*}"; x=(); i=3; unset PACK
+    ttq-ours-*) IFS=- read -r -a w <<< "${s%%:*}"; x=(); i=3
       while [ $i -lt ${#w[@]} ]; do case ${w[i]} in
           handover) x+=(--set schedule.decay_steps=${w[i+1]} --set curriculum.horizon_steps=${w[i+1]}); i=$((i + 2)) ;;
           300hz) x+=(--set robot.physics_hz=300 --score-set robot.physics_hz=600); i=$((i + 1)) ;;
