@@ -135,6 +135,9 @@ ttq_shape() { local name=$1 label=$2 envs=$3 upd=$4; shift 4
   step $name python3 -m benchmarks.time_to_quality --trainers ours ${PACK---pack-ours} --envs $envs \
     --ours-label $label --budget-s ${N:-150} --eval-every-s 2 --set agent.updates_per_step=$upd \
     --set agent.policy_average_steps=$((200 * 256 / envs)) "$@" --json $S/$name.json; }
+# The levers' settings, shared by ttq-handover-*, ttq-300hz and the ttq-ours-* parts.
+handover() { echo --set schedule.decay_steps=$1 --set curriculum.horizon_steps=$1; }
+HZ300=(--set robot.physics_hz=300 --score-set robot.physics_hz=600)
 grid() { local name=$1; shift; step "$name" python3 -m kamma_jax.grid "$@" --out $S/$name --no-progress $SEEDS; }
 declare -A ADAPTIVE=([adaptive4d-a]="kamma kamma-sched kamma-early" [adaptive4d-b]="kamma-q kamma-all"
   [adaptivegv-a]="kamma-gv kamma-gv-sched kamma-gv-early" [adaptivegv-b]="kamma-gv-cur kamma-gv-q kamma-gv-all")
@@ -215,19 +218,17 @@ for s in $(cat $S/steps); do
       --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
     ttq-ours-*) IFS=- read -r -a w <<< "${s%%:*}"; x=(); i=3
       while [ $i -lt ${#w[@]} ]; do case ${w[i]} in
-          handover) x+=(--set schedule.decay_steps=${w[i+1]} --set curriculum.horizon_steps=${w[i+1]}); i=$((i + 2)) ;;
-          300hz) x+=(--set robot.physics_hz=300 --score-set robot.physics_hz=600); i=$((i + 1)) ;;
+          handover) x+=($(handover ${w[i+1]})); i=$((i + 2)) ;;
+          300hz) x+=("${HZ300[@]}"); i=$((i + 1)) ;;
           alone) PACK=; i=$((i + 1)) ;;
-          *) echo "$(date -u +%FT%TZ) unknown part ${w[i]} of $s" >> $S/queue.log; x=(); break ;;
+          *) echo "$(date -u +%FT%TZ) unknown part ${w[i]} of $s" >> $S/queue.log; break ;;
         esac; done
       [ $i -lt ${#w[@]} ] || { t=${s%%:*}; ttq_shape $t ours-${t#ttq-ours-} ${w[2]} 64 "${x[@]}"; } ;;
     ttq-utd-*) e=${s%%:*}; e=${e##*-}; ttq_shape ${s%%:*} ours-utd-$e $e $((64 * e / 256)) ;;
     ttq-early|ttq-sched) t=${s%%:*}; t=${t#ttq-}; ttq_shape ${s%%:*} ours-$t 256 64 --set probe.envs=16 \
       --set schedule.trigger=$([ $t = early ] && echo earliest || echo performance) ;;
-    ttq-handover-*) e=${s%%:*}; e=${e##*-}; ttq_shape ${s%%:*} ours-handover-$e 256 64 \
-      --set schedule.decay_steps=$e --set curriculum.horizon_steps=$e ;;
-    ttq-300hz) ttq_shape ${s%%:*} ours-300hz 256 64 --set robot.physics_hz=300 \
-      --score-set robot.physics_hz=600 ;;
+    ttq-handover-*) e=${s%%:*}; e=${e##*-}; ttq_shape ${s%%:*} ours-handover-$e 256 64 $(handover $e) ;;
+    ttq-300hz) ttq_shape ${s%%:*} ours-300hz 256 64 "${HZ300[@]}" ;;
     ttq-fastsac) ttq_shape ttq-fastsac ours-fastsac 4096 8 --set agent.batch_size=8192 ;;
     ttq-sac-*|ttq-ppo-*) t=${s%%:*}; t=${t#ttq-}; step ${s%%:*} python3 -m benchmarks.time_to_quality \
       --trainers ${t%%-*} --seeds ${t#*-} --budget-s ${N:-400} --json $S/${s%%:*}.json ;;
