@@ -83,6 +83,8 @@
 # vectorised step, 1 and 3 agents (~8 min: eight compiles): where an iteration's time goes at the
 # 1,024-env shape that beat PPO to the Controller (RESULTS.md §8): physics and collection (1
 # update) against the updates, alone and packed as the time-to-quality steps pack.
+# updatecost: benchmarks.update_cost at 1, 3 and 30 agents, 64 updates, 1 M replay (~3 min: twelve
+# compiles): what one update costs, and what a vmapped critic ensemble and a flattened Adam save.
 # pack180: benchmarks.pack_scaling at 1 and 180 agents (~4 min; RESULTS.md §9's missing row).
 # readme: the README's main command on its own (one agent), timed; its run lands in /tmp/res/readme.
 # ttq-ours, ttq-sac-SEED, ttq-ppo-SEED: issue 11's time to quality (benchmarks/RESULTS.md §8) at
@@ -190,6 +192,8 @@ for s in $(cat $S/steps); do
       --iterations 20 --json $S/trainer_throughput.json ;;
     throughput-1024) step throughput-1024 python3 -m benchmarks.trainer_throughput --envs 1024 256 \
       --updates 64 1 --agents 1 3 --iterations 20 --json $S/trainer_throughput_1024.json ;;
+    updatecost) step updatecost python3 -m benchmarks.update_cost --agents 1 3 30 --updates 64 \
+      --json $S/update_cost.json ;;
     throughput-probes) step throughput-probes python3 -m benchmarks.trainer_throughput --envs 256 \
       --updates 64 --agents 1 3 30 --probes 0 16 --iterations 20 --json $S/trainer_throughput_probes.json ;;
     cmdbuf) for v in "default|" "while|FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE" "none|"; do
