@@ -6,12 +6,13 @@
 An update (replay gather, TD3's twin LayerNorm critics, the actor step every second update,
 Adam, the soft targets) is latency-bound on the GPU (benchmarks/RESULTS.md §9: ~0.5 ms alone,
 0.1 ms per agent-update in a pack of 90). Each row times `updates` updates in one scan, `agents`
-agents vmapped, on a replay filled with random transitions, for the library's update and for
-two rewrites that leave the arithmetic alone and cut the kernel count:
-- `ensemble`: the critic heads as one vmapped MLP (one batched matmul per layer, as FastTD3's
-  and PQL's critic ensembles) instead of one MLP per head;
-- `flat`: Adam on one flattened vector per network (`optax.flatten`) instead of per leaf.
-The rewrites live here, not in the library, until a row shows they are worth a learning check.
+agents vmapped, on a replay filled with random transitions, with two choices that leave the
+arithmetic alone and change the kernel count:
+- critic `ensemble` (the library's since 2026-12-25: the heads as one vmapped MLP, one batched
+  matmul per layer) or `heads` (one MLP per head, the
+  library's before; kept here as the before of that change);
+- Adam on `leaves` (the library's) or `flat` (one flattened vector per network, `optax.flatten`;
+  measured no faster on an H200, benchmarks/RESULTS.md §8).
 """
 
 from __future__ import annotations
@@ -34,9 +35,9 @@ from kamma_jax.networks import MLP
 from kamma_jax.trainer import SLOTS, AgentSpec, stack_specs
 
 
-class EnsembleCritic(nn.Module):
-    """`heads` Q(s, a) MLPs with stacked parameters, applied as one vmapped MLP; returns
-    shape (..., heads) like `kamma_jax.networks.Critic`."""
+class HeadsCritic(nn.Module):
+    """`heads` Q(s, a) MLPs applied one after another (kamma_jax.networks.Critic before
+    2026-12-25); returns shape (..., heads) like the library's critic."""
 
     hidden: tuple[int, ...]
     heads: int = 1
@@ -45,16 +46,16 @@ class EnsembleCritic(nn.Module):
     def __call__(self, obs: jax.Array, action: jax.Array,
                  layernorm: jax.Array | bool = False) -> jax.Array:
         x = jnp.concatenate([obs, action], axis=-1)
-        heads = nn.vmap(MLP, variable_axes={"params": 0}, split_rngs={"params": True},
-                        in_axes=None, out_axes=-1, axis_size=self.heads)
-        return heads(self.hidden, 1)(x, layernorm)[..., 0, :]
+        return jnp.stack([MLP(self.hidden, 1)(x, layernorm)[..., 0] for _ in range(self.heads)],
+                         axis=-1)
 
 
 def learner(cfg: C.AgentConfig, obs_dim: int, ensemble: bool, flat: bool) -> DDPG:
-    """The library's DDPG with the critic and/or Adam rewritten."""
+    """The library's DDPG, with the per-head critic where not `ensemble` and Adam flattened
+    where `flat`."""
     ddpg = DDPG(cfg, obs_dim, SLOTS)
-    if ensemble:
-        ddpg.critic = EnsembleCritic(tuple(cfg.hidden), cfg.critic_heads)
+    if not ensemble:
+        ddpg.critic = HeadsCritic(tuple(cfg.hidden), cfg.critic_heads)
     if flat:
         ddpg.actor_tx = optax.flatten(optax.adam(cfg.actor_lr))
         ddpg.critic_tx = optax.flatten(optax.adam(cfg.critic_lr))

@@ -38,8 +38,10 @@ class Actor(nn.Module):
 
 
 class Critic(nn.Module):
-    """`heads` independent Q(s, a) networks on the concatenated observation and action;
-    returns shape (..., heads)."""
+    """`heads` independent Q(s, a) networks on the concatenated observation and action, their
+    parameters stacked along a leading axis under `heads` and applied as one vmapped MLP (one
+    batched matmul per layer: 20-32 % off an update of one to three agents on the GPU,
+    benchmarks/RESULTS.md §8 "What one update costs"); returns shape (..., heads)."""
 
     hidden: Sequence[int]
     heads: int = 1
@@ -48,5 +50,6 @@ class Critic(nn.Module):
     def __call__(self, obs: jax.Array, action: jax.Array,
                  layernorm: jax.Array | bool = False) -> jax.Array:
         x = jnp.concatenate([obs, action], axis=-1)
-        return jnp.stack([MLP(self.hidden, 1)(x, layernorm)[..., 0] for _ in range(self.heads)],
-                         axis=-1)
+        ensemble = nn.vmap(MLP, variable_axes={"params": 0}, split_rngs={"params": True},
+                           in_axes=None, out_axes=-1, axis_size=self.heads)
+        return ensemble(self.hidden, 1, name="heads")(x, layernorm)[..., 0, :]

@@ -186,13 +186,13 @@ def hand_built_critic(core: str):
     ddpg = DDPG(cfg, 6, 4)
     agent = ddpg.init(jax.random.PRNGKey(0))
     params = jax.tree.map(jnp.zeros_like, agent.critic)
+    mlp = params["params"]["heads"]  # each leaf stacked over the two heads
     for head, (sign, out_bias) in enumerate([(1.0, -1.0), (-1.0, -0.5)]):
-        mlp = params["params"][f"MLP_{head}"]
         # hidden unit 0 = 1 + sign a_0 >= 0 (ELU is the identity there); output = h_0 + out_bias
-        mlp["Dense_0"]["kernel"] = mlp["Dense_0"]["kernel"].at[6, 0].set(sign)
-        mlp["Dense_0"]["bias"] = mlp["Dense_0"]["bias"].at[0].set(1.0)
-        mlp["Dense_1"]["kernel"] = mlp["Dense_1"]["kernel"].at[0, 0].set(1.0)
-        mlp["Dense_1"]["bias"] = mlp["Dense_1"]["bias"].at[0].set(out_bias)
+        mlp["Dense_0"]["kernel"] = mlp["Dense_0"]["kernel"].at[head, 6, 0].set(sign)
+        mlp["Dense_0"]["bias"] = mlp["Dense_0"]["bias"].at[head, 0].set(1.0)
+        mlp["Dense_1"]["kernel"] = mlp["Dense_1"]["kernel"].at[head, 0, 0].set(1.0)
+        mlp["Dense_1"]["bias"] = mlp["Dense_1"]["bias"].at[head, 0].set(out_bias)
     hp = CoreParams.from_config(cfg, jnp.ones(4), 0.2)
     return ddpg, agent.replace(critic=params), hp
 

@@ -269,23 +269,22 @@ def test_the_commit_stamp_can_be_named(monkeypatch):
 
 
 @pytest.mark.parametrize("layernorm", [False, True])
-def test_ensemble_critic_is_the_per_head_critic_with_stacked_parameters(layernorm):
+def test_the_critic_ensemble_is_the_per_head_critic_with_stacked_parameters(layernorm):
     import jax
     import jax.numpy as jnp
 
-    from benchmarks.update_cost import EnsembleCritic
+    from benchmarks.update_cost import HeadsCritic
     from kamma_jax.networks import Critic
 
     obs, act = jnp.linspace(-1, 1, 3 * 5).reshape(3, 5), jnp.full((3, 2), 0.3)
-    heads = Critic((8, 4), heads=2)
+    heads = HeadsCritic((8, 4), heads=2)
     params = heads.init(jax.random.key(1), obs, act)["params"]
-    ensemble = EnsembleCritic((8, 4), heads=2)
+    ensemble = Critic((8, 4), heads=2)
     shapes = ensemble.init(jax.random.key(2), obs, act)["params"]
-    (name,) = shapes
     stacked = jax.tree.map(lambda a, b: jnp.stack([a, b]), params["MLP_0"], params["MLP_1"])
-    assert jax.tree.map(jnp.shape, stacked) == jax.tree.map(jnp.shape, shapes[name])
+    assert jax.tree.map(jnp.shape, stacked) == jax.tree.map(jnp.shape, shapes["heads"])
     q_heads = heads.apply({"params": params}, obs, act, layernorm)
-    q_ens = ensemble.apply({"params": {name: stacked}}, obs, act, layernorm)
+    q_ens = ensemble.apply({"params": {"heads": stacked}}, obs, act, layernorm)
     assert q_ens.shape == (3, 2)
     np.testing.assert_allclose(q_ens, q_heads, rtol=1e-5, atol=1e-6)
     assert float(jnp.abs(q_heads[:, 0] - q_heads[:, 1]).max()) > 1e-3  # the heads differ
