@@ -1,4 +1,4 @@
-name: project-default-1024
+name: default
 description: KAMMA 4D, no curriculum, 1M replay
 robot:
   mass: 25.0
@@ -69,18 +69,17 @@ randomization:
 agent:
   algo: kamma
   hidden:
-  - 512
-  - 512
+  - 128
   - 128
   actor_lr: 0.0003
   critic_lr: 0.001
   lr_final: 1.0
-  batch_size: 512
-  replay_capacity: 1000000
+  batch_size: 256
+  replay_capacity: 100000
   noise_std: 0.1
   tau: 0.01
   gamma: 0.99
-  updates_per_step: 64
+  updates_per_step: 32
   n_step: 1
   learning_starts: 2048
   guide_norm: norm
@@ -102,10 +101,10 @@ agent:
   policy_delay: 2
   bootstrap_truncation: true
   expert_q_filter: false
-  policy_average_steps: 50
+  policy_average_steps: 200
 schedule:
   kind: linear
-  decay_steps: 300000
+  decay_steps: 20000
   stages: 4
   trigger: clock
   p_max: 0.9
@@ -115,7 +114,7 @@ schedule:
   takeback_ratio: 1.5
 curriculum:
   kind: none
-  horizon_steps: 300000
+  horizon_steps: 20000
   v_low: 1.0
   v_high: 2.0
   gv_sigma_start: 0.05
@@ -129,8 +128,8 @@ probe:
   envs: 0
   window: 8
 train:
-  num_envs: 1024
-  episodes: 10000
+  num_envs: 32
+  episodes: 640
   num_seeds: 1
   seed: 20
   chunk_iterations: 100
