@@ -67,10 +67,11 @@
 # episodes (10 agents, ~11 min): does it stop the 4D seed that chatters in results/gpu-long?
 # envs1024: the project default's KAMMA 4D and KAMMA-GV at 1,024 envs per agent (64 updates per
 # vectorised step, the average over 50 iterations), 10 seeds each at 10,000 episodes (20 agents,
-# one program, ~977 iterations; estimated ~7 min): the time-to-quality shape that beat PPO
+# one program, 1,000 iterations; 315 s on an H200): the time-to-quality shape that beat PPO
 # (RESULTS.md §8), judged on its final ramp beside results/gpu-long (256 envs). envs1024h: the
-# same with the hand-over and GV's horizon over 100 k env steps (the time-to-quality shape
-# queued next, ttq-ours-1024-handover-100000); merge the two with python -m kamma_jax.merge.
+# same with the hand-over and GV's horizon over 100 k env steps (316 s). Both ran on 2026-12-25
+# (results/gpu-envs1024: KAMMA 4D with the 100 k hand-over ends as the default); envs1024h is
+# queued again on the critic ensemble, the full-size check that it learns as before.
 # brax256, brax4096: benchmarks.brax_baselines (ours, Brax SAC and PPO in one process) at 256 and
 # 4,096 envs (RESULTS.md §3: PPO was cut off on 2026-12-15, so it runs first now; a few minutes each).
 # bdreplay: configs/grids/bd-replay.yaml, KAMMA-BD with 1 M, 200 k and 10 k replay (30 agents,

@@ -109,7 +109,8 @@ variants:
   # (a quarter of its updates per env step) and the shipped average over the default's 51 k env
   # steps, 10 seeds (job step `envs1024`, at 10,000 episodes beside results/gpu-long): on an H200
   # this shape reached the Controller's ramp error in 49.4 s against the default's 114.6 s
-  # (benchmarks/RESULTS.md §8, 2026-12-25, 3 seeds); does it end as well after its 10,000 episodes?
+  # (benchmarks/RESULTS.md §8, 2026-12-25, 3 seeds); after its 10,000 episodes (results/gpu-envs1024)
+  # KAMMA 4D ends worse (P 0.22), KAMMA-GV within noise (P 0.40).
   project-default-1024:
     config: configs/kamma.yaml
     seeds: 10
@@ -120,8 +121,8 @@ variants:
     set: [*project, train.num_envs=1024, agent.policy_average_steps=50]
   # The same with the expert's decay and GV's horizon over 100 k env steps instead of 300 k (job
   # step `envs1024h`): at 256 envs that hand-over reached the Controller in 62.4 s against 114.6
-  # (RESULTS.md §8, 3 seeds); together with 1,024 envs it is the shape queued to reach it in a
-  # third of PPO's time. Does it end as well?
+  # (RESULTS.md §8, 3 seeds). Together with 1,024 envs (results/gpu-envs1024, 2026-12-25, H200):
+  # KAMMA 4D ends as the 256-env default (P 0.51) in 0.31x its time, KAMMA-GV worse (P 0.04).
   project-default-1024-handover100k:
     config: configs/kamma.yaml
     seeds: 10
