@@ -64,6 +64,16 @@ def write_json(path: str | None, payload: dict) -> None:
         Path(path).write_text(json.dumps(payload, indent=2))
 
 
+def report(what: str, rows: list[dict], columns: list[str], path: str | None, note: str = "") -> None:
+    """Print `rows` as a table under a line naming `what` ran where (card, jax, commit, date) and
+    `note`, and write them with that provenance to `path` if given."""
+    info = device_info()
+    print(f"\n{what} on {info['device']} (jax {info['jax']}, commit {info['commit']}, "
+          f"{info['date']}{'; ' + note if note else ''})")
+    print_table(rows, columns)
+    write_json(path, {"info": info, "rows": rows})
+
+
 COMPILE_EVENTS = ("/jax/core/compile/jaxpr_trace_duration",
                   "/jax/core/compile/jaxpr_to_mlir_module_duration",
                   "/jax/core/compile/backend_compile_duration")

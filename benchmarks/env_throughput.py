@@ -12,7 +12,7 @@ import argparse
 import jax
 import jax.numpy as jnp
 
-from benchmarks.common import device_info, print_table, timed, write_json
+from benchmarks.common import report, timed
 from kamma_jax.envs import RobotParams, SkidSteerEnv, TaskParams
 
 
@@ -57,12 +57,9 @@ def main() -> None:
         geom, it, ls = v.split(":")
         robot = RobotParams(wheel_geom=geom, solver_iterations=int(it), ls_iterations=int(ls))
         rows += measure(robot, args.envs, args.steps, args.repeats)
-    info = device_info()
-    print(f"\nraw rollout on {info['device']} (jax {info['jax']}, commit {info['commit']}, "
-          f"{info['date']})")
-    print_table(rows, ["wheels", "solver", "envs", "ms_per_control_step", "physics_steps_per_s",
-                       "control_steps_per_s", "compile_s"])
-    write_json(args.json, {"info": info, "rows": rows})
+    report("raw rollout", rows, ["wheels", "solver", "envs", "ms_per_control_step",
+                                 "physics_steps_per_s", "control_steps_per_s", "compile_s"],
+           args.json)
 
 
 if __name__ == "__main__":

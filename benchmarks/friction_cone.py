@@ -14,7 +14,7 @@ import time
 import jax
 import numpy as np
 
-from benchmarks.common import device_info, print_table, timed, write_json
+from benchmarks.common import report, timed
 from benchmarks.env_throughput import rollout_fn
 from kamma_jax.envs import RobotParams, SkidSteerEnv, TaskParams
 
@@ -54,12 +54,9 @@ def main() -> None:
     ap.add_argument("--json", help="write the rows here")
     args = ap.parse_args()
     rows = measure(args.envs, args.steps, args.repeats)
-    info = device_info()
-    print(f"\nfriction cone on {info['device']} (jax {info['jax']}, commit {info['commit']}, "
-          f"{info['date']}; sphere wheels, Newton 4 / ls 8)")
-    print_table(rows, ["cone", "envs", "ms_per_control_step", "physics_steps_per_s", "compile_s",
-                       "elliptic_over_pyramidal"])
-    write_json(args.json, {"info": info, "rows": rows})
+    report("friction cone", rows, ["cone", "envs", "ms_per_control_step", "physics_steps_per_s",
+                                   "compile_s", "elliptic_over_pyramidal"], args.json,
+           "sphere wheels, Newton 4 / ls 8")
 
 
 if __name__ == "__main__":

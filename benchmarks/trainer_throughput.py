@@ -17,7 +17,7 @@ import time
 
 import jax
 
-from benchmarks.common import device_info, print_table, write_json
+from benchmarks.common import report
 from benchmarks.env_throughput import measure
 from kamma_jax import config as C
 from kamma_jax.envs import SkidSteerEnv
@@ -68,13 +68,10 @@ def main() -> None:
         row["ratio_to_raw"] = row["env_steps_per_s"] / row["raw_env_steps_per_s"]
         rows.append(row)
         print(row, flush=True)
-    info = device_info()
-    print(f"\ntrainer on {info['device']} (jax {info['jax']}, commit {info['commit']}, "
-          f"{info['date']}); raw = constant-action rollout of agents x envs envs")
-    print_table(rows, ["envs", "agents", "updates_per_step", "probe_pairs", "env_steps_per_s",
-                       "updates_per_s", "raw_env_steps_per_s", "ratio_to_raw", "ms_per_iteration",
-                       "compile_s"])
-    write_json(args.json, {"info": info, "rows": rows})
+    report("trainer", rows, ["envs", "agents", "updates_per_step", "probe_pairs", "env_steps_per_s",
+                             "updates_per_s", "raw_env_steps_per_s", "ratio_to_raw",
+                             "ms_per_iteration", "compile_s"], args.json,
+           "raw = constant-action rollout of agents x envs envs")
 
 
 if __name__ == "__main__":

@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from benchmarks.common import device_info, print_table, write_json
+from benchmarks.common import report
 from kamma_jax import config as C
 from kamma_jax import replay
 from kamma_jax.ddpg import DDPG
@@ -128,13 +128,10 @@ def main() -> None:
         row = update_rate(base, obs_dim, a, args.updates, args.capacity, ens, flat, args.repeats)
         rows.append(row)
         print(row, flush=True)
-    info = device_info()
-    print(f"\nupdates on {info['device']} (jax {info['jax']}, commit {info['commit']}, "
-          f"{info['date']}); batch {base.agent.batch_size}, hidden {base.agent.hidden}, "
-          f"{base.agent.critic_heads} critic heads, {args.capacity} replay slots")
-    print_table(rows, ["agents", "updates", "critic", "adam", "ms_per_update",
-                       "ms_per_agent_update", "compile_s"])
-    write_json(args.json, {"info": info, "rows": rows})
+    report("updates", rows, ["agents", "updates", "critic", "adam", "ms_per_update",
+                             "ms_per_agent_update", "compile_s"], args.json,
+           f"batch {base.agent.batch_size}, hidden {base.agent.hidden}, "
+           f"{base.agent.critic_heads} critic heads, {args.capacity} replay slots")
 
 
 if __name__ == "__main__":
