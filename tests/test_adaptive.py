@@ -356,10 +356,13 @@ def test_resume_from_a_checkpoint_with_probes_is_exact(mixed):
 
 
 def test_clock_agents_train_as_without_probes(mixed):
-    """The probe twins step in the agent's own physics call, so its batch is larger and MJX
-    rounds differently (~1e-7 per step, grown by 50 iterations of learning to 1.4e-3 at most
-    here, in the stored actions); one of the agent's envs swapped for a probe twin moves the
-    first network leaf by 0.02, a probe transition stored whole replay rows by O(0.1-1)."""
+    """The probe twins step in the agent's own physics call, so its batch is larger and rounds
+    differently (~1e-7 per step). The clock agent trains as without them; the Q-filter
+    agent, whose critic also judges its twins' actions, flips a near-tie expert decision now and
+    then, so after 50 iterations a few stored actions move by up to 1.2e-2 (6 of 16,000 here).
+    One of the agent's envs swapped for a probe twin moves the first network leaf by 0.02 (the
+    clock agent, held to 3e-3 everywhere, sees it), a probe transition stored whole replay rows
+    by O(0.1-1) (the Q-filter agent, held to 3e-3 in all but 0.1 % of each leaf, sees it)."""
     from kamma_jax.packs import make_env
     from kamma_jax.trainer import AgentSpec, Trainer, stack_specs
 
@@ -371,9 +374,10 @@ def test_clock_agents_train_as_without_probes(mixed):
     for _ in range(2):
         state, _ = trainer.run_chunk(state, specs, CHUNK)
     probed = mixed[2]
-    for i in (0, 2):
+    for i, allowed in ((0, 0.0), (2, 1e-3)):
         pick = lambda x, i=i: np.asarray(x)[i]  # noqa: E731
         for a, b in zip(leaves(jax.tree.map(pick, (state.agent, state.replay, state.env_state))),
                         leaves(jax.tree.map(pick, (probed.agent, probed.replay,
                                                    probed.env_state))), strict=True):
-            np.testing.assert_allclose(a, b, rtol=1e-3, atol=3e-3)
+            off = ~np.isclose(a, b, rtol=1e-3, atol=3e-3)
+            assert off.sum() <= allowed * a.size, (i, a.shape, off.sum(), np.abs(a - b).max())

@@ -13,6 +13,9 @@ from kamma_jax.errors import run_command
 from kamma_jax.numpy_policy import load as load_numpy
 
 LEARNERS = ("d4", "d1", "fine")
+# The jitted policy's own float32 error, N·m: near the std floor its normalised inputs reach
+# thousands, so rounding moves a torque by ~1e-5 (1.1e-5 seen against numpy's float64).
+FLOAT32_ERROR = 3e-5
 
 
 @pytest.fixture(scope="module")
@@ -42,8 +45,8 @@ def test_numpy_and_onnx_policies_equal_the_jax_policy(learner_run, tmp_path, obs
     expected = policy.load(run_dir, agent=label).act(observations)
     files = export.export(run_dir, tmp_path, agent=label)
     act = load_numpy(tmp_path / "policy.npz")
-    np.testing.assert_allclose(act(observations), expected, atol=1e-5)
-    np.testing.assert_allclose(act(observations[3]), expected[3], atol=1e-5)
+    np.testing.assert_allclose(act(observations), expected, atol=FLOAT32_ERROR)
+    np.testing.assert_allclose(act(observations[3]), expected[3], atol=FLOAT32_ERROR)
     if agent == "d1":  # one slot drives all four wheels
         np.testing.assert_array_equal(expected, expected[:, :1].repeat(4, axis=1))
     assert expected.min() >= 0.0 and expected.max() <= 3.0
@@ -55,9 +58,10 @@ def test_numpy_and_onnx_policies_equal_the_jax_policy(learner_run, tmp_path, obs
     ort = pytest.importorskip("onnxruntime")
     assert tmp_path / "policy.onnx" in files
     session = ort.InferenceSession(str(tmp_path / "policy.onnx"))
-    np.testing.assert_allclose(session.run(None, {"obs": observations})[0], expected, atol=1e-5)
+    np.testing.assert_allclose(session.run(None, {"obs": observations})[0], expected,
+                               atol=FLOAT32_ERROR)
     np.testing.assert_allclose(session.run(None, {"obs": observations[3]})[0], expected[3],
-                               atol=1e-5)
+                               atol=FLOAT32_ERROR)
 
 
 def test_export_command_names_a_missing_agent(run_dir, tmp_path, capsys):

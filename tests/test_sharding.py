@@ -41,11 +41,12 @@ def test_two_devices_give_the_single_device_result(tmp_path, tiny_trainer, tiny_
     # Each forced host device has its own thread pool, so float sums are ordered differently and
     # the yaw rate (numerical noise, ~1e-7 rad/s) differs; Adam turns the tiny gradients of the
     # weights on the yaw inputs into full-size steps. So compare what the actors do on states
-    # without yaw, where both runs must agree.
+    # without yaw, where both runs must agree: to 1e-2 N·m (3e-3 seen), far inside the gap
+    # between the two agents, which a seed or agent mixed up between devices would show.
     grid = np.stack(np.meshgrid(np.linspace(1, 2, 5), np.linspace(-1, 1, 9)), -1).reshape(-1, 2)
     obs = jax.numpy.asarray(np.column_stack([grid[:, 0], 0 * grid[:, 0], grid[:, 1],
                                              0 * grid[:, 0], 2 * grid[:, 1], 0 * grid[:, 0]]))
     act = jax.vmap(tiny_trainer.ddpg.policy, in_axes=(0, None))
-    np.testing.assert_allclose(act(sharded, obs), act(state.agent.shipped_params, obs), atol=2e-3)
-    kernels = np.asarray(jax.tree.leaves(sharded)[0])
-    assert not np.allclose(kernels[0], kernels[1])  # two different agents, one per device
+    across, alone = act(sharded, obs), act(state.agent.shipped_params, obs)
+    np.testing.assert_allclose(across, alone, atol=1e-2)
+    assert np.abs(alone[0] - alone[1]).max() > 0.1  # two different agents (0.88 N·m apart)
