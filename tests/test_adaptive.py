@@ -357,9 +357,9 @@ def test_resume_from_a_checkpoint_with_probes_is_exact(mixed):
 
 def test_clock_agents_train_as_without_probes(mixed):
     """The probe twins step in the agent's own physics call, so its batch is larger and rounds
-    differently (~1e-7 per step). The clock agent trains as without them; the Q-filter
-    agent, whose critic also judges its twins' actions, flips a near-tie expert decision now and
-    then, so after 50 iterations a few stored actions move by up to 1.2e-2 (6 of 16,000 here).
+    differently (~1e-7 per step). The clock agent trains as without them (bit-identical here);
+    the Q-filter agent does not quite: after 50 iterations a few of its stored actions move by up
+    to 1.2e-2 (6 of 16,000 here; presumably a near-tie expert decision flipped, not examined).
     One of the agent's envs swapped for a probe twin moves the first network leaf by 0.02 (the
     clock agent, held to 3e-3 everywhere, sees it), a probe transition stored whole replay rows
     by O(0.1-1) (the Q-filter agent, held to 3e-3 in all but 0.1 % of each leaf, sees it)."""
